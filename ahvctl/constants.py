@@ -1,0 +1,122 @@
+"""Constants of the AHV model and of the paper's design, in one place.
+
+Every number used by the model, the observer or the controllers lives here,
+with its unit and its source.  US customary units throughout (ft, slug, s,
+rad), as in the paper.
+
+Sources
+-------
+[YLSG13]  J. Yang, S. Li, C. Sun, L. Guo, "Nonlinear-Disturbance-Observer-
+          Based Robust Flight Control for Airbreathing Hypersonic Vehicles",
+          IEEE Trans. Aerospace and Electronic Systems 49(2), 2013.
+[SPEC]    ../shared/SPEC.md of this project (the authoritative reading of
+          [YLSG13]; section numbers below refer to it).
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+
+__all__ = [
+    "CRUISE",
+    "DISTURBANCE_NAMES",
+    "ENVELOPE",
+    "GAINS_H",
+    "GAINS_V",
+    "INPUT_NAMES",
+    "INPUT_UNITS",
+    "NDO_L",
+    "NDO_LAMBDA",
+    "NOMINAL",
+    "OUTPUT_NAMES",
+    "PAPER_PERTURBATION_BOUND",
+    "PERTURBATION_NAMES",
+    "STATE_NAMES",
+    "STATE_UNITS",
+    "THRUST_BRANCHES",
+    "THRUST_SWITCH_BETA",
+    "XBAR_NAMES",
+]
+
+# --------------------------------------------------------------------------
+# Signal names (order matters: it is the order of the state vector)
+# --------------------------------------------------------------------------
+#: Plant state, SPEC §1.
+STATE_NAMES = ("V", "gamma", "h", "alpha", "q", "beta", "beta_dot")
+#: Control inputs: elevator deflection and throttle command.
+INPUT_NAMES = ("delta_e", "beta_c")
+#: External disturbances d1..d6, entering state rows 1-5 and 7 (SPEC §1).
+DISTURBANCE_NAMES = tuple(f"d{i}" for i in range(1, 7))
+#: Controlled outputs y = [V, h].
+OUTPUT_NAMES = ("V", "h")
+#: The observed sub-state xbar = p^T x (every state but beta), SPEC §3.
+XBAR_NAMES = ("V", "gamma", "h", "alpha", "q", "beta_dot")
+
+STATE_UNITS = MappingProxyType({
+    "V": "ft/s", "gamma": "rad", "h": "ft", "alpha": "rad", "q": "rad/s",
+    "beta": "-", "beta_dot": "1/s",
+})
+INPUT_UNITS = MappingProxyType({"delta_e": "rad", "beta_c": "-"})
+
+# --------------------------------------------------------------------------
+# Nominal physical constants, [SPEC] §1 / [YLSG13] Section II
+# --------------------------------------------------------------------------
+NOMINAL = MappingProxyType({
+    "m": 9375.0,            # slug, vehicle mass
+    "mu": 1.39e16,          # ft^3/s^2, gravitational constant
+    "I_yy": 7.0e6,          # slug ft^2, pitch moment of inertia
+    "rho": 0.24325e-4,      # slug/ft^3, air density (constant in this model)
+    "S": 3603.0,            # ft^2, reference area
+    "cbar": 80.0,           # ft, mean aerodynamic chord
+    "R_E": 20_903_500.0,    # ft, radius of the Earth
+    "c_e": 0.0292,          # 1/rad, elevator effectiveness
+    # Engine (second-order throttle dynamics).  Not printed in [YLSG13];
+    # the values commonly used with this model ([SPEC] §1).
+    "zeta": 0.7,            # -, engine damping ratio
+    "wn": 5.0,              # rad/s, engine natural frequency
+})
+
+#: The seven relative perturbations of [SPEC] §1, in order.  Each scales its
+#: nominal value by (1 + Delta); ``D_CMa`` scales the linear alpha term of
+#: C_M(alpha).  They act on the true plant only.
+PERTURBATION_NAMES = ("D_m", "D_I", "D_S", "D_cbar", "D_rho", "D_ce", "D_CMa")
+#: The paper's uncertainty box: |Delta| <= 0.25 for every parameter.
+PAPER_PERTURBATION_BOUND = 0.25
+
+#: Thrust coefficient C_T = slope * beta + offset on each branch ([SPEC] §1).
+#: Continuous at beta = 1: 0.02576 = 0.0224 + 0.00336.
+THRUST_BRANCHES = MappingProxyType({
+    "low": (0.02576, 0.0),          # beta < 1
+    "high": (0.00336, 0.0224),      # beta >= 1
+})
+THRUST_SWITCH_BETA = 1.0
+
+# --------------------------------------------------------------------------
+# Flight condition
+# --------------------------------------------------------------------------
+#: Cruise (trim) point, [SPEC] §1: Mach 15 at 110,000 ft, level flight.
+CRUISE = MappingProxyType({"V": 15060.0, "h": 110_000.0})
+
+#: Region in which the curve fits of the model are used by ahvctl: trims
+#: outside it are rejected, and a simulation leaving it is reported.  The
+#: paper states no envelope; these bounds are generous around the cruise
+#: point (alpha within +-20 deg, speeds of Mach ~5-25).
+ENVELOPE = MappingProxyType({
+    "V": (5_000.0, 25_000.0),        # ft/s
+    "h": (50_000.0, 200_000.0),      # ft
+    "alpha": (-0.35, 0.35),          # rad
+    "beta": (0.0, 5.0),              # -, throttle setting at trim
+})
+
+# --------------------------------------------------------------------------
+# The paper's design, [SPEC] §3-4 / [YLSG13] Section V
+# --------------------------------------------------------------------------
+#: Finite-time NDO gains lambda0, lambda1, lambda2 (eq. 15).
+NDO_LAMBDA = (3.0, 1.5, 1.1)
+#: Lipschitz constants L_i for the channels (V, gamma, h, alpha, q, beta_dot).
+NDO_L = (10.0, 0.01, 100.0, 0.5, 1.0, 5.0)
+
+#: Velocity loop gains (c10, c11, c12): s^3 + c12 s^2 + c11 s + c10.
+GAINS_V = (0.16, 0.92, 1.7)
+#: Altitude loop gains (c20, c21, c22, c23): s^4 + c23 s^3 + ... + c20.
+GAINS_H = (0.096, 0.712, 1.94, 2.3)

@@ -1,0 +1,117 @@
+"""The true plant: the AHV model with perturbations and external disturbances.
+
+# --------------------------------------------------------------------------
+# Block ``plant``  (ct.NonlinearIOSystem, continuous time)
+#
+#   states   V [ft/s], gamma [rad], h [ft], alpha [rad], q [rad/s],
+#            beta [-], beta_dot [1/s]
+#   inputs   delta_e [rad], beta_c [-], d1..d6 (units of the derivatives of
+#            V, gamma, h, alpha, q, beta_dot)
+#   outputs  the full state, under the state names
+#   params   D_m, D_I, D_S, D_cbar, D_rho, D_ce, D_CMa: relative
+#            perturbations of the true plant ([SPEC] §1), default 0
+# --------------------------------------------------------------------------
+
+The right side is the generated ``rhs`` of :mod:`ahvctl.codegen` evaluated
+with the perturbed model constants on the thrust branch that beta is on.
+The perturbation parameters have names (``D_*``) that no other block reads,
+so merging parameters in ``ct.interconnect`` cannot leak them into the
+observer or the controller, which use nominal constants by construction.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import control as ct
+
+from .codegen import compiled
+from .constants import (
+    DISTURBANCE_NAMES,
+    INPUT_NAMES,
+    PERTURBATION_NAMES,
+    STATE_NAMES,
+    THRUST_SWITCH_BETA,
+)
+from .model import constants_vector, validate_perturbations
+
+__all__ = ["PLANT_INPUTS", "plant_rhs", "plant_system"]
+
+#: Input signal names of the plant block, in order.
+PLANT_INPUTS = INPUT_NAMES + DISTURBANCE_NAMES
+
+
+@lru_cache(maxsize=256)
+def _constants(deltas: tuple) -> tuple[list, list]:
+    """(low-branch, high-branch) constant lists for a perturbation tuple."""
+    # validates (non-finite, non-positive parameters) and warns outside the
+    # paper's box, once per distinct perturbation
+    low = constants_vector(deltas, "low").tolist()
+    return low, constants_vector(deltas, "high", warn=False).tolist()
+
+
+def _deltas(params: dict) -> tuple:
+    return tuple(float(params.get(k, 0.0)) for k in PERTURBATION_NAMES)
+
+
+def plant_rhs(t, x, u, params):
+    """Update function of the plant block (``updfcn`` of ``ct.nlsys``).
+
+    Parameters
+    ----------
+    t : float
+        Time [s] (unused: the plant is time invariant).
+    x : ndarray (7,)
+        State, order ``STATE_NAMES``.
+    u : ndarray (8,)
+        ``[delta_e, beta_c, d1, ..., d6]``.
+    params : dict
+        Perturbations ``D_*`` (missing ones are zero).
+
+    Returns
+    -------
+    tuple of 7 floats
+        State derivative.
+    """
+    low, high = _constants(_deltas(params))
+    xl = x.tolist()
+    ul = u.tolist()
+    return _RHS(xl, ul[:2], ul[2:], low if xl[5] < THRUST_SWITCH_BETA else high)
+
+
+_RHS = compiled().rhs
+
+
+def plant_system(perturbations=None, name: str = "plant") -> ct.NonlinearIOSystem:
+    """Create the plant block.
+
+    Parameters
+    ----------
+    perturbations : None, float, sequence of 7 or mapping
+        Relative perturbations of the true plant (see
+        :func:`ahvctl.model.perturbation_dict`); stored as the block's
+        default parameters ``D_m ... D_CMa``.  Values outside the paper's
+        box ``|Delta| <= 0.25`` give a warning; non-finite values, or ones
+        that make a physical parameter non-positive, a ``ValueError``.
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        States and outputs ``V, gamma, h, alpha, q, beta, beta_dot``;
+        inputs ``delta_e, beta_c, d1..d6``.
+
+    Examples
+    --------
+    >>> import ahvctl
+    >>> plant = ahvctl.plant_system({"D_m": 0.1})
+    >>> plant.input_labels[:2]
+    ['delta_e', 'beta_c']
+    """
+    deltas = validate_perturbations(perturbations, warn=False)
+    _constants(tuple(deltas.values()))      # full check, warns once
+    return ct.nlsys(
+        plant_rhs, None, name=name, states=list(STATE_NAMES),
+        inputs=list(PLANT_INPUTS), outputs=list(STATE_NAMES),
+        params=dict(deltas))
