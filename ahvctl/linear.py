@@ -17,18 +17,19 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
-from .constants import STATE_NAMES
+from .codegen import LIE_LAYOUT, compiled
+from .constants import DISTURBANCE_NAMES, OUTPUT_NAMES, STATE_NAMES
+from .controllers import Gains, check_gains, gamma_matrix
+from .model import constants_vector, thrust_branch
 from .plant import plant_system
 from .trim import Trim
 from .trim import trim as _trim
 
 __all__ = [
-    "STATE_SCALE",
-    "Mode",
-    "controllability_rank",
-    "linearize_scaled",
-    "name_modes",
-    "open_loop_linearization",
+    "STATE_SCALE", "linearize_scaled", "open_loop_linearization", "Mode",
+    "name_modes", "controllability_rank", "closed_loop_linearization",
+    "eigenvalue_table", "lumped_disturbance_map", "dc_gains",
+    "reference_model", "eq23_matrices", "eq23_residuals",
 ]
 
 #: Typical excursion of each state, used to scale finite differences.
@@ -39,8 +40,16 @@ _DEFAULT_INPUT_SCALE = {"delta_e": 0.01, "beta_c": 0.1, "yr_V": 100.0,
 
 
 def _scale_vector(labels, table, default=1.0):
-    return np.array([table.get(name.split(".")[-1], default)
-                     for name in labels], dtype=float)
+    """Scale of each signal; interconnected names like ``plant_V`` or
+    ``ndo_xbar_hat_h`` take the scale of their longest known suffix."""
+    keys = sorted(table, key=len, reverse=True)
+
+    def lookup(name):
+        for k in keys:
+            if name == k or name.endswith(("_" + k, "." + k)):
+                return table[k]
+        return default
+    return np.array([lookup(n) for n in labels], dtype=float)
 
 
 def linearize_scaled(sys: ct.NonlinearIOSystem, xeq, ueq, *, eps: float = 1e-6,
@@ -182,3 +191,166 @@ def controllability_rank(sys: ct.StateSpace, inputs=("delta_e", "beta_c"),
     Wc = ct.ctrb(As, Bs)
     s = np.linalg.svd(Wc, compute_uv=False)
     return int(np.sum(s > rtol * s[0]))
+
+
+# --------------------------------------------------------------------------
+# Closed loop at trim
+# --------------------------------------------------------------------------
+def reference_model(gains: Gains = Gains()) -> ct.TransferFunction:
+    """The linear reference model the exact linearisation produces.
+
+    ``V/yr_V = c10 / (s^3 + c12 s^2 + c11 s + c10)`` and
+    ``h/yr_h = c20 / (s^4 + c23 s^3 + c22 s^2 + c21 s + c20)``, as a 2x2
+    diagonal transfer matrix (inputs ``yr_V, yr_h``, outputs ``V, h``).
+    """
+    tv = ct.tf([gains.c10], gains.velocity_polynomial)
+    th = ct.tf([gains.c20], gains.altitude_polynomial)
+    zero = ct.tf([0], [1])
+    return ct.tf([[tv.num[0][0], zero.num[0][0]],
+                  [zero.num[0][0], th.num[0][0]]],
+                 [[tv.den[0][0], zero.den[0][0]],
+                  [zero.den[0][0], th.den[0][0]]],
+                 inputs=["yr_V", "yr_h"], outputs=list(OUTPUT_NAMES),
+                 name="reference")
+
+
+def closed_loop_linearization(controller: str = "baseline",
+                              trim_point: Trim | None = None,
+                              gains: Gains | None = None) -> ct.StateSpace:
+    """Linearise a smooth closed loop at trim.
+
+    Parameters
+    ----------
+    controller : {'baseline', 'ndobc-open', 'naive-open'}
+        ``'baseline'``: plant + NDI (inputs ``yr_V, yr_h, d1..d6``).
+        ``'ndobc-open'`` / ``'naive-open'``: plant + compensating controller
+        with ``w_hat1..6`` as extra inputs (the NDO itself has no
+        linearisation: its right side is not differentiable at zero error).
+    trim_point : Trim, optional
+        Default: the nominal cruise trim; commands are set to its V and h.
+    gains : Gains, optional
+
+    Returns
+    -------
+    control.StateSpace
+    """
+    from .loop import closed_loop, loop_with_estimate_input
+
+    tp = trim_point if trim_point is not None else _trim()
+    if controller == "baseline":
+        sys = closed_loop("baseline", gains=gains)
+        ueq = np.concatenate([[tp.x[0], tp.x[2]], np.zeros(6)])
+    elif controller in ("ndobc-open", "naive-open"):
+        sys = loop_with_estimate_input(
+            "full" if controller == "ndobc-open" else "naive", gains=gains)
+        ueq = np.concatenate([[tp.x[0], tp.x[2]], np.zeros(12)])
+    else:
+        raise ValueError(f"unknown loop {controller!r}; valid: baseline, "
+                         "ndobc-open, naive-open (the NDO loop itself is "
+                         "not differentiable at trim)")
+    return linearize_scaled(sys, tp.x, ueq)
+
+
+def eigenvalue_table(gains: Gains = Gains(), trim_point: Trim | None = None
+                     ) -> list[tuple[complex, complex, str]]:
+    """Baseline closed-loop eigenvalues beside the eq. (19) polynomial roots.
+
+    Returns
+    -------
+    list of (eigenvalue, root, polynomial)
+        Each eigenvalue of the linearised baseline loop matched to the
+        nearest unused root of the velocity or altitude polynomial.
+    """
+    check_gains(gains)
+    lin = closed_loop_linearization("baseline", trim_point, gains)
+    ev = list(np.linalg.eigvals(lin.A))
+    roots = ([(complex(r), "velocity") for r in np.roots(gains.velocity_polynomial)]
+             + [(complex(r), "altitude")
+                for r in np.roots(gains.altitude_polynomial)])
+    table = []
+    for r, label in sorted(roots, key=lambda rl: (rl[0].real, rl[0].imag)):
+        k = int(np.argmin([abs(e - r) for e in ev]))
+        table.append((complex(ev.pop(k)), r, label))
+    return table
+
+
+def lumped_disturbance_map(trim_point: Trim | None = None) -> np.ndarray:
+    """The 6x6 matrix M with ``w = M d`` for external disturbances.
+
+    ``w = p^T [F(x, u, d) - F(x, u, 0)]`` is affine in d; M is read off the
+    generated right side (it is the identity but for the alpha row, which
+    carries ``d4 - d2``).
+    """
+    tp = trim_point if trim_point is not None else _trim()
+    rhs = compiled().rhs
+    c = constants_vector(None, thrust_branch(tp.x[5])).tolist()
+    x, u = tp.x.tolist(), tp.u.tolist()
+    base = np.array(rhs(x, u, [0.0] * 6, c))
+    rows = [0, 1, 2, 3, 4, 6]
+    M = np.zeros((6, 6))
+    for j in range(6):
+        d = [0.0] * 6
+        d[j] = 1.0
+        M[:, j] = (np.array(rhs(x, u, d, c)) - base)[rows]
+    return M
+
+
+def dc_gains(compensation: str = "full", trim_point: Trim | None = None,
+             gains: Gains | None = None) -> dict[str, np.ndarray]:
+    """Steady-state gains from each d_i to (V, h) at trim.
+
+    Returns
+    -------
+    dict
+        ``'uncompensated'``: w_hat = 0 (the baseline), ``'compensated'``:
+        w_hat = w = M d (perfect estimate), each 2x6 [ft/s and ft per unit
+        of d_i]; rows V, h, columns d1..d6.
+    """
+    tp = trim_point if trim_point is not None else _trim()
+    lin = closed_loop_linearization(
+        "ndobc-open" if compensation == "full" else "naive-open", tp, gains)
+    G = ct.dcgain(lin)
+    out = [lin.output_labels.index(n) for n in OUTPUT_NAMES]
+    id_ = [lin.input_labels.index(n) for n in DISTURBANCE_NAMES]
+    iw = [lin.input_labels.index(f"w_hat{i}") for i in range(1, 7)]
+    Gd, Gw = G[np.ix_(out, id_)], G[np.ix_(out, iw)]
+    return {"uncompensated": Gd,
+            "compensated": Gd + Gw @ lumped_disturbance_map(tp)}
+
+
+def eq23_matrices(x, gains: Gains = Gains()) -> dict[str, np.ndarray]:
+    """The matrices of the closed-loop z-dynamics (paper eqs. 22-23) at x.
+
+    Returns
+    -------
+    dict
+        ``Abar`` (7x7, block-diagonal companion matrices), ``C`` (2x7),
+        ``Phi`` (7x6), ``D`` (7x6) and ``Gamma`` (2x6).
+    """
+    x = np.asarray(x, dtype=float)
+    T = np.array(compiled().lie_terms(
+        x.tolist(), constants_vector(None, thrust_branch(x[5])).tolist()))
+    Lp = T[LIE_LAYOUT["Lp"]].reshape(7, 6)
+    Gam = gamma_matrix(Lp, gains, "full")
+    Abar = np.zeros((7, 7))
+    Abar[0, 1] = Abar[1, 2] = 1.0
+    Abar[2, :3] = [-gains.c10, -gains.c11, -gains.c12]
+    Abar[3, 4] = Abar[4, 5] = Abar[5, 6] = 1.0
+    Abar[6, 3:] = [-gains.c20, -gains.c21, -gains.c22, -gains.c23]
+    C = np.zeros((2, 7))
+    C[0, 0] = C[1, 3] = 1.0
+    Phi = np.zeros((7, 6))
+    Phi[2], Phi[6] = Gam[0], Gam[1]
+    D = Lp.copy()
+    D[2] += Gam[0]
+    D[6] += Gam[1]
+    return {"Abar": Abar, "C": C, "Phi": Phi, "D": D, "Gamma": Gam}
+
+
+def eq23_residuals(x, yr, gains: Gains = Gains()) -> tuple[np.ndarray, np.ndarray]:
+    """``C Abar^-1 D(x)`` and ``C Abar^-1 R(y_r) + y_r`` (both zero by eq. 23)."""
+    m = eq23_matrices(x, gains)
+    R = np.zeros(7)
+    R[2], R[6] = gains.c10 * yr[0], gains.c20 * yr[1]
+    CAi = m["C"] @ np.linalg.inv(m["Abar"])
+    return CAi @ m["D"], CAi @ R + np.asarray(yr, dtype=float)

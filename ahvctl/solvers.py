@@ -203,10 +203,25 @@ class RK4(OdeSolver):
         # which also copies it out of the array returned by ``fun`` (that
         # may be a reused buffer): H1 = h/2*k1, H2 = h/2*k2, K3 = h*k3,
         # K4 = h*k4.
-        H1 = h2 * fun(t, y)
-        H2 = h2 * fun(t_mid, y + H1)
-        K3 = h * fun(t_mid, y + H2)
-        K4 = h * fun(t_new, y + K3)
+        try:
+            H1 = h2 * fun(t, y)
+            H2 = h2 * fun(t_mid, y + H1)
+            K3 = h * fun(t_mid, y + H2)
+            K4 = h * fun(t_new, y + K3)
+        except (ArithmeticError, ValueError) as exc:
+            # A diverging state makes plain-float model code overflow
+            # (OverflowError, ZeroDivisionError) or leave a math function's
+            # domain; other errors (including ValueError subclasses such as
+            # a singular decoupling matrix) propagate unchanged.
+            if type(exc) is ValueError and "math domain" not in str(exc):
+                raise
+            if isinstance(exc, ValueError) and type(exc) is not ValueError:
+                raise
+            return False, (
+                f"RK4 right-hand side failed ({type(exc).__name__}: {exc}) "
+                f"in the step from t={t:.10g} to t={t_new:.10g}; the "
+                "solution diverged."
+            )
 
         # y_new = y + (h/6)*(k1 + 2*k2 + 2*k3 + k4)
         #       = y + (H1 + 2*H2 + K3 + K4/2) / 3

@@ -1,0 +1,278 @@
+"""Baseline nonlinear dynamic inversion and the composite NDOBC law (eq. 18).
+
+# --------------------------------------------------------------------------
+# Block ``controller``  (ct.NonlinearIOSystem, static)
+#
+#   inputs   V, gamma, h, alpha, q, beta, beta_dot (plant state),
+#            yr_V [ft/s], yr_h [ft] (commands),
+#            w_hat1..6 (disturbance estimate; compensated designs only)
+#   outputs  delta_e [rad], beta_c [-]
+#   params   c10, c11, c12 (velocity loop), c20, c21, c22, c23 (altitude
+#            loop); defaults from the paper
+# --------------------------------------------------------------------------
+
+The law::
+
+    u = A(x)^-1 [ -B(x) + v(x, y_r) + Gamma(x) w_hat ]
+    v1 = -c10 (h1 - yr1) - c11 Lf h1 - c12 Lf^2 h1
+    v2 = -c20 (h2 - yr2) - c21 Lf h2 - c22 Lf^2 h2 - c23 Lf^3 h2
+
+with the compensation gain
+
+``'full'`` (NDOBC, the paper's eq. 18)
+    Gamma_1 = -c11 Lp h1 - c12 Lp Lf h1 - Lp Lf^2 h1,
+    Gamma_2 = -c21 Lp h2 - c22 Lp Lf h2 - c23 Lp Lf^2 h2 - Lp Lf^3 h2;
+``'naive'``
+    Gamma = -[Lp Lf^2 h1 ; Lp Lf^3 h2]: cancels the estimate only where it
+    enters with the input (the obvious design; it leaves offsets);
+``'none'`` (baseline)
+    no compensation and no ``w_hat`` inputs.
+
+A, B and the L_p rows come from :mod:`ahvctl.codegen` (nominal constants, on
+the thrust branch that beta is on).  The gains are validated: both
+polynomials ``s^3 + c12 s^2 + c11 s + c10`` and
+``s^4 + c23 s^3 + c22 s^2 + c21 s + c20`` must be Hurwitz (eq. 19).
+
+python-control evaluates static blocks first with every internal input at
+zero, then until the signals settle (three calls per right-hand-side call).
+The block therefore returns zeros when its state inputs are all zero (an
+unphysical V = 0) and reuses its last result when called again with the
+same inputs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from math import isfinite
+
+import control as ct
+import numpy as np
+
+from .codegen import LIE_LAYOUT, compiled
+from .constants import GAINS_H, GAINS_V, INPUT_NAMES, STATE_NAMES, THRUST_SWITCH_BETA
+from .lie import SingularDecouplingError
+from .model import constants_vector
+from .observer import W_HAT
+
+__all__ = ["controller_system", "Gains", "check_gains", "HurwitzError",
+           "control_law", "COMPENSATIONS", "COMMAND_NAMES", "gamma_matrix"]
+
+COMMAND_NAMES = ("yr_V", "yr_h")
+COMPENSATIONS = ("full", "naive", "none")
+GAIN_NAMES = ("c10", "c11", "c12", "c20", "c21", "c22", "c23")
+
+_LIE = compiled().lie_terms
+_NOMINAL = (constants_vector(None, "low").tolist(),
+            constants_vector(None, "high").tolist())
+_LP0 = LIE_LAYOUT["Lp"].start
+#: Relative determinant below which A(x) counts as singular.
+SINGULAR_RTOL = 1e-10
+
+
+class HurwitzError(ValueError):
+    """A gain polynomial of eq. (19) is not Hurwitz."""
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Controller gains c_ik of eq. (18) (defaults: the paper's)."""
+
+    c10: float = GAINS_V[0]
+    c11: float = GAINS_V[1]
+    c12: float = GAINS_V[2]
+    c20: float = GAINS_H[0]
+    c21: float = GAINS_H[1]
+    c22: float = GAINS_H[2]
+    c23: float = GAINS_H[3]
+
+    @property
+    def velocity_polynomial(self) -> np.ndarray:
+        """Coefficients of s^3 + c12 s^2 + c11 s + c10 (highest first)."""
+        return np.array([1.0, self.c12, self.c11, self.c10])
+
+    @property
+    def altitude_polynomial(self) -> np.ndarray:
+        """Coefficients of s^4 + c23 s^3 + c22 s^2 + c21 s + c20."""
+        return np.array([1.0, self.c23, self.c22, self.c21, self.c20])
+
+    def as_params(self) -> dict[str, float]:
+        """The gains as block parameters ``{'c10': ..., ...}``."""
+        return {k: float(getattr(self, k)) for k in GAIN_NAMES}
+
+    @classmethod
+    def from_params(cls, params) -> Gains:
+        return cls(**{k: params[k] for k in GAIN_NAMES if k in params})
+
+
+def check_gains(gains: Gains) -> Gains:
+    """Check that both eq. (19) polynomials are Hurwitz.
+
+    Raises
+    ------
+    HurwitzError
+        Naming the offending polynomial and its roots.
+    ValueError
+        If a gain is not finite.
+    """
+    for k in GAIN_NAMES:
+        if not isfinite(getattr(gains, k)):
+            raise ValueError(f"gain {k} = {getattr(gains, k)} is not finite")
+    for label, coeffs in (
+            ("velocity s^3 + c12 s^2 + c11 s + c10", gains.velocity_polynomial),
+            ("altitude s^4 + c23 s^3 + c22 s^2 + c21 s + c20",
+             gains.altitude_polynomial)):
+        roots = np.roots(coeffs)
+        if np.any(roots.real >= 0):
+            shown = ", ".join(f"{r.real:+.4g}{r.imag:+.4g}j" for r in roots)
+            raise HurwitzError(
+                f"{label} polynomial is not Hurwitz (coefficients "
+                f"{coeffs[1:].tolist()}): roots {shown}")
+    return gains
+
+
+@lru_cache(maxsize=64)
+def _law_coefficients(gain_values: tuple, compensation: str) -> tuple:
+    """Validated gains and the Gamma weights ``((k, w1k, w2k), ...)``.
+
+    ``Gamma_i w_hat = -sum_k w_ik (L_p z_k . w_hat)`` over the rows k of L_p.
+    """
+    g = check_gains(Gains(*gain_values))
+    weights = {
+        "full": ((0, g.c11, 0.0), (1, g.c12, 0.0), (2, 1.0, 0.0),
+                 (3, 0.0, g.c21), (4, 0.0, g.c22), (5, 0.0, g.c23),
+                 (6, 0.0, 1.0)),
+        "naive": ((2, 1.0, 0.0), (6, 0.0, 1.0)),
+        "none": (),
+    }[compensation]
+    return g, weights
+
+
+def gamma_matrix(Lp: np.ndarray, gains: Gains = Gains(),
+                 compensation: str = "full") -> np.ndarray:
+    """Compensation gain Gamma(x) (2x6) from the L_p rows (7x6).
+
+    Parameters
+    ----------
+    Lp : ndarray (7, 6)
+        ``L_p`` of [h1, Lf h1, Lf^2 h1, h2, Lf h2, Lf^2 h2, Lf^3 h2].
+    gains : Gains
+    compensation : {'full', 'naive', 'none'}
+    """
+    Lp = np.asarray(Lp)
+    if compensation == "full":
+        return -np.vstack([gains.c11 * Lp[0] + gains.c12 * Lp[1] + Lp[2],
+                           gains.c21 * Lp[3] + gains.c22 * Lp[4]
+                           + gains.c23 * Lp[5] + Lp[6]])
+    if compensation == "naive":
+        return -np.vstack([Lp[2], Lp[6]])
+    if compensation == "none":
+        return np.zeros((2, 6))
+    raise ValueError(f"unknown compensation {compensation!r}; valid: "
+                     f"{', '.join(COMPENSATIONS)}")
+
+
+def control_law(t: float, x: list, yr: tuple, w_hat: list | None,
+                gains: tuple, compensation: str) -> tuple[float, float]:
+    """Evaluate eq. (18) with plain floats (the block's inner loop).
+
+    Parameters
+    ----------
+    t : float
+        Time (only for error messages).
+    x : list of 7 floats
+        Plant state.
+    yr : (float, float)
+        Commands (V [ft/s], h [ft]).
+    w_hat : list of 6 floats or None
+        Disturbance estimate (ignored for ``compensation='none'``).
+    gains : tuple of 7 floats
+        (c10, c11, c12, c20, c21, c22, c23).
+    compensation : {'full', 'naive', 'none'}
+
+    Returns
+    -------
+    (delta_e, beta_c)
+
+    Raises
+    ------
+    SingularDecouplingError
+        If A(x) is singular; the message gives the time and state.
+    """
+    g, weights = _law_coefficients(gains, compensation)
+    T = _LIE(x, _NOMINAL[0] if x[5] < THRUST_SWITCH_BETA else _NOMINAL[1])
+    z0, z1, z2, z3, z4, z5, z6, B1, B2, a11, a12, a21, a22 = T[:13]
+    r1 = -B1 - g.c10 * (z0 - yr[0]) - g.c11 * z1 - g.c12 * z2
+    r2 = -B2 - g.c20 * (z3 - yr[1]) - g.c21 * z4 - g.c22 * z5 - g.c23 * z6
+    if weights:
+        w1, w2, w3, w4, w5, w6 = w_hat
+        for k, wk1, wk2 in weights:
+            b = _LP0 + 6 * k
+            lpw = (T[b] * w1 + T[b + 1] * w2 + T[b + 2] * w3 + T[b + 3] * w4
+                   + T[b + 4] * w5 + T[b + 5] * w6)     # (L_p z_k) . w_hat
+            r1 -= wk1 * lpw
+            r2 -= wk2 * lpw
+    det = a11 * a22 - a12 * a21
+    scale = (abs(a11) + abs(a12)) * (abs(a21) + abs(a22))
+    if not abs(det) > SINGULAR_RTOL * scale:
+        names = ", ".join(f"{n}={v:.6g}" for n, v in zip(STATE_NAMES, x))
+        raise SingularDecouplingError(
+            f"decoupling matrix A(x) singular at t = {t:.4f} s "
+            f"(det = {det:.3g}, A = [[{a11:.4g}, {a12:.4g}], [{a21:.4g}, "
+            f"{a22:.4g}]]); state: {names}")
+    return ((a22 * r1 - a12 * r2) / det, (a11 * r2 - a21 * r1) / det)
+
+
+def controller_system(compensation: str = "full", gains: Gains | None = None,
+                      name: str = "controller") -> ct.NonlinearIOSystem:
+    """Create a controller block of eq. (18).
+
+    Parameters
+    ----------
+    compensation : {'full', 'naive', 'none'}
+        ``'full'`` is the paper's NDOBC, ``'none'`` the baseline NDI (which
+        has no ``w_hat`` inputs), ``'naive'`` the input-channel-only
+        compensation.
+    gains : Gains, optional
+        The c_ik (default: the paper's); validated (eq. 19).
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Static block; see the module banner for its signals.
+
+    Raises
+    ------
+    HurwitzError
+        If a gain polynomial is not Hurwitz.
+    """
+    if compensation not in COMPENSATIONS:
+        raise ValueError(f"unknown compensation {compensation!r}; valid: "
+                         f"{', '.join(COMPENSATIONS)}")
+    gains = check_gains(gains or Gains())
+    compensated = compensation != "none"
+    inputs = list(STATE_NAMES + COMMAND_NAMES + (W_HAT if compensated else ()))
+    cache = {"key": None, "out": None}
+
+    def output(t, x_, u, params):
+        key = u.tobytes()
+        gvals = tuple(params.get(k, v) for k, v in zip(
+            GAIN_NAMES, (gains.c10, gains.c11, gains.c12, gains.c20,
+                         gains.c21, gains.c22, gains.c23)))
+        if key == cache["key"] and gvals == cache["gains"]:
+            return cache["out"]
+        ul = u.tolist()
+        if ul[0] == 0.0 and not any(ul[1:7]):
+            # python-control's first static pass: internal inputs still 0
+            return (0.0, 0.0)
+        out = control_law(t, ul[:7], (ul[7], ul[8]),
+                          ul[9:15] if compensated else None, gvals,
+                          compensation)
+        cache.update(key=key, out=out, gains=gvals)
+        return out
+
+    return ct.nlsys(None, output, name=name, inputs=inputs,
+                    outputs=list(INPUT_NAMES),
+                    params=gains.as_params())

@@ -1,0 +1,152 @@
+"""Finite-time nonlinear disturbance observer (paper eq. 15).
+
+# --------------------------------------------------------------------------
+# Block ``ndo``  (ct.NonlinearIOSystem, continuous time, 18 states)
+#
+#   states   w_hat1..6        z1: estimate of the lumped disturbance w
+#            xbar_hat_V, xbar_hat_gamma, xbar_hat_h, xbar_hat_alpha,
+#            xbar_hat_q, xbar_hat_beta_dot
+#                             z0: estimate of xbar = p^T x
+#            w_dot_hat1..6    z2: estimate of w'
+#   inputs   V, gamma, h, alpha, q, beta, beta_dot (plant state),
+#            delta_e, beta_c (control)
+#   outputs  the states, under the same names
+#   params   ndo_lambda = (lambda0, lambda1, lambda2), default (3, 1.5, 1.1)
+#            ndo_L = (L_1..L_6) for (V, gamma, h, alpha, q, beta_dot),
+#            default (10, 0.01, 100, 0.5, 1, 5)
+# --------------------------------------------------------------------------
+
+For each channel i (xbar_i, with Lipschitz constant L_i)::
+
+    z0' = v0 + fbar(x) + gbar(x) u
+    z1' = v1
+    z2' = v2
+    v0 = -lambda0 L^(1/3) |z0 - xbar|^(2/3) sign(z0 - xbar) + z1
+    v1 = -lambda1 L^(1/2) |z1 - v0|^(1/2)  sign(z1 - v0)   + z2
+    v2 = -lambda2 L        sign(z2 - v1)
+
+with sign(0) = 0.  ``fbar + gbar u`` is p^T of the *nominal* model's right
+side, evaluated by the very function the plant uses (``codegen.rhs``) with
+nominal constants and d = 0: with no disturbance and the Remark-3 initial
+state (:func:`remark3_initial_state`) the estimate stays exactly zero.
+
+The right side is discontinuous (sign) and not differentiable at zero error
+(fractional powers): simulate it with a fixed-step method
+(:class:`ahvctl.solvers.RK4`), and do not linearise it.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from math import copysign, isfinite, sqrt
+
+import control as ct
+import numpy as np
+
+from .codegen import compiled
+from .constants import (
+    INPUT_NAMES, NDO_L, NDO_LAMBDA, STATE_NAMES, THRUST_SWITCH_BETA, XBAR_NAMES,
+)
+from .model import constants_vector
+
+__all__ = ["observer_system", "remark3_initial_state", "NDO_STATES",
+           "W_HAT", "XBAR_HAT", "W_DOT_HAT", "XBAR_INDEX"]
+
+W_HAT = tuple(f"w_hat{i}" for i in range(1, 7))
+XBAR_HAT = tuple(f"xbar_hat_{n}" for n in XBAR_NAMES)
+W_DOT_HAT = tuple(f"w_dot_hat{i}" for i in range(1, 7))
+#: State (= output) names of the observer, in order.
+NDO_STATES = W_HAT + XBAR_HAT + W_DOT_HAT
+#: Indices of xbar in the plant state (every state but beta).
+XBAR_INDEX = (0, 1, 2, 3, 4, 6)
+
+_RHS = compiled().rhs
+_NOMINAL = (constants_vector(None, "low").tolist(),
+            constants_vector(None, "high").tolist())
+_ZERO_D = [0.0] * 6
+
+
+@lru_cache(maxsize=64)
+def _gains(lam: tuple, L: tuple) -> tuple:
+    """Validated per-channel gains (k0, k1, k2) = lambda_k L^(1/3, 1/2, 1)."""
+    if len(lam) != 3 or len(L) != 6:
+        raise ValueError(
+            f"ndo_lambda needs 3 values and ndo_L 6 (one per channel "
+            f"{', '.join(XBAR_NAMES)}); got {len(lam)} and {len(L)}")
+    for name, vals in (("ndo_lambda", lam), ("ndo_L", L)):
+        if not all(isfinite(v) and v > 0 for v in vals):
+            raise ValueError(f"{name} = {vals}: every value must be finite "
+                             "and positive")
+    return tuple(zip(*[(lam[0] * Li ** (1 / 3), lam[1] * sqrt(Li),
+                        lam[2] * Li) for Li in L]))
+
+
+def _ndo_rhs(t, s, u, params):
+    k0, k1, k2 = _gains(tuple(params.get("ndo_lambda", NDO_LAMBDA)),
+                        tuple(params.get("ndo_L", NDO_L)))
+    sl = s.tolist()
+    ul = u.tolist()
+    x = ul[:7]
+    F = _RHS(x, ul[7:9], _ZERO_D,
+             _NOMINAL[0] if x[5] < THRUST_SWITCH_BETA else _NOMINAL[1])
+    out = [0.0] * 18
+    for i, j in enumerate(XBAR_INDEX):
+        z1 = sl[i]              # w_hat
+        e0 = sl[6 + i] - x[j]   # z0 - xbar
+        z2 = sl[12 + i]
+        v0 = -k0[i] * copysign(abs(e0) ** (2 / 3), e0) + z1
+        e1 = z1 - v0
+        v1 = -k1[i] * copysign(sqrt(abs(e1)), e1) + z2
+        e2 = z2 - v1
+        out[i] = v1
+        out[6 + i] = v0 + F[j]
+        out[12 + i] = -k2[i] * ((e2 > 0.0) - (e2 < 0.0))
+    return out
+
+
+def observer_system(ndo_lambda=NDO_LAMBDA, ndo_L=NDO_L, name: str = "ndo"
+                    ) -> ct.NonlinearIOSystem:
+    """Create the finite-time NDO block of eq. (15).
+
+    Parameters
+    ----------
+    ndo_lambda : sequence of 3 floats
+        Observer coefficients (lambda0, lambda1, lambda2) > 0.
+    ndo_L : sequence of 6 floats
+        Lipschitz constants for the channels (V, gamma, h, alpha, q,
+        beta_dot) > 0.
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        See the module banner for its signals.
+    """
+    params = {"ndo_lambda": tuple(map(float, ndo_lambda)),
+              "ndo_L": tuple(map(float, ndo_L))}
+    _gains(params["ndo_lambda"], params["ndo_L"])       # validate now
+    return ct.nlsys(_ndo_rhs, None, name=name, states=list(NDO_STATES),
+                    inputs=list(STATE_NAMES + INPUT_NAMES),
+                    outputs=list(NDO_STATES), params=params)
+
+
+def remark3_initial_state(x0) -> np.ndarray:
+    """Observer initial state of Remark 3: z0 = xbar(0), z1 = z2 = 0.
+
+    Parameters
+    ----------
+    x0 : array_like (7,)
+        Initial plant state.
+
+    Returns
+    -------
+    ndarray (18,)
+        In the order of :data:`NDO_STATES`.
+    """
+    x0 = np.asarray(x0, dtype=float).reshape(-1)
+    if x0.shape != (7,):
+        raise ValueError(f"expected a plant state of 7 values, got {x0.shape}")
+    s = np.zeros(18)
+    s[6:12] = x0[list(XBAR_INDEX)]
+    return s

@@ -1,0 +1,190 @@
+"""Run the closed loop from trim with ``ct.input_output_response``.
+
+:func:`simulate` builds (or takes) a Fig. 1 loop, starts the plant at the
+nominal trim and the observer per Remark 3, and integrates with the
+fixed-step :class:`~ahvctl.solvers.RK4` (dt = 0.01 s by default; both the
+step and the method stay selectable).  Commands and disturbances are
+sampled on the output grid and passed as the loop's inputs ``yr_V, yr_h,
+d1..d6``; python-control interpolates them linearly between grid points.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import control as ct
+import numpy as np
+
+from .constants import INPUT_NAMES, STATE_NAMES
+from .loop import CONTROLLERS, closed_loop
+from .observer import W_HAT, remark3_initial_state
+from .solvers import DEFAULT_DT, RK4
+from .trim import trim
+
+__all__ = ["simulate", "SimulationError", "time_grid", "DEFAULT_COMMAND",
+           "sample_signal"]
+
+#: The paper's commands: V = 15,180 ft/s (+120), h = 112,000 ft (+2,000).
+DEFAULT_COMMAND = (15180.0, 112000.0)
+
+
+class SimulationError(RuntimeError):
+    """A run that diverged or could not be integrated."""
+
+
+def time_grid(t_final: float, dt: float) -> np.ndarray:
+    """Output grid ``0, dt, ..., t_final``, checking that dt divides it.
+
+    Raises
+    ------
+    ValueError
+        If ``t_final`` or ``dt`` is not positive and finite, ``dt`` exceeds
+        ``t_final`` or does not divide it into a whole number of steps.
+    """
+    for name, value in (("t_final", t_final), ("dt", dt)):
+        if not (isinstance(value, (int, float, np.floating))
+                and math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a positive finite number of "
+                             f"seconds, got {value!r}")
+    n = round(t_final / dt)
+    if n < 1 or abs(n * dt - t_final) > 1e-9 * t_final:
+        raise ValueError(
+            f"dt = {dt:g} s does not divide the horizon t_final = "
+            f"{t_final:g} s into whole steps (t_final/dt = {t_final / dt:g})")
+    return np.linspace(0.0, float(t_final), n + 1)
+
+
+def sample_signal(signal, T: np.ndarray, size: int, name: str) -> np.ndarray:
+    """Sample a constant, a sequence or a callable of time on the grid T.
+
+    Returns an array of shape ``(size, len(T))``; raises ``ValueError`` for
+    wrong shapes or non-finite values (naming ``name``).
+    """
+    if signal is None:
+        return np.zeros((size, len(T)))
+    if callable(signal):
+        try:        # vectorised callables first: one call on the whole grid
+            out = np.asarray(signal(T), dtype=float)
+            if out.shape != (size, len(T)):
+                raise ValueError
+        except Exception:       # noqa: BLE001 - fall back to point by point
+            out = np.array([np.broadcast_to(np.asarray(signal(t), float),
+                                            (size,)) for t in T]).T
+    else:
+        out = np.asarray(signal, dtype=float)
+        if out.shape == (size,):
+            out = np.repeat(out[:, None], len(T), axis=1)
+    if out.shape != (size, len(T)):
+        raise ValueError(f"{name} must give {size} values per time, got an "
+                         f"array of shape {out.shape}")
+    if not np.all(np.isfinite(out)):
+        k = int(np.argwhere(~np.isfinite(out))[0][1])
+        raise ValueError(f"{name} is not finite at t = {T[k]:g} s: "
+                         f"{out[:, k].tolist()}")
+    return out
+
+
+def simulate(controller: str = "ndobc", *, t_final: float = 150.0,
+             dt: float = DEFAULT_DT, command=DEFAULT_COMMAND,
+             disturbance: Callable | None = None, perturbations=None,
+             x0=None, loop: ct.InterconnectedSystem | None = None,
+             method=RK4, solve_ivp_kwargs: dict | None = None,
+             params: dict | None = None) -> ct.TimeResponseData:
+    """Simulate the closed loop of Fig. 1 from trim.
+
+    Parameters
+    ----------
+    controller : {'ndobc', 'baseline', 'naive'}
+        Which loop to build (ignored if ``loop`` is given).
+    t_final : float
+        Horizon [s].
+    dt : float
+        Output grid spacing [s], and the step of the default RK4 method.
+    command : (V, h) or callable
+        Commands [ft/s, ft]: constants (raw steps at t = 0, as in the
+        paper) or a callable ``t -> (yr_V, yr_h)``.
+    disturbance : callable, optional
+        ``t -> (d1, ..., d6)``; vectorised callables (``T -> (6, len(T))``)
+        are used as such.  Default: none.
+    perturbations : optional
+        Plant perturbations (see :func:`ahvctl.model.perturbation_dict`).
+        As in the paper, the run starts from the *nominal* trim: the
+        perturbed plant starts out of equilibrium.
+    x0 : array_like (7,), optional
+        Initial plant state (default: the nominal cruise trim).
+    loop : control.InterconnectedSystem, optional
+        A loop from :func:`ahvctl.loop.closed_loop` (or a compatible one) to
+        use instead of building one.
+    method : scipy OdeSolver class or str
+        Integration method (default :class:`~ahvctl.solvers.RK4`).
+    solve_ivp_kwargs : dict, optional
+        Extra keywords for ``solve_ivp``; for RK4 the step defaults to dt.
+    params : dict, optional
+        Parameter overrides passed to ``ct.input_output_response``.
+
+    Returns
+    -------
+    control.TimeResponseData
+        Outputs: the plant state, ``delta_e, beta_c`` and ``w_hat1..6``
+        (zero for a loop without observer), followed by any further outputs
+        of the loop; states of the loop; inputs ``yr_V, yr_h, d1..d6``.
+
+    Raises
+    ------
+    ValueError
+        Bad horizon, step, command, disturbance or controller name.
+    SimulationError
+        If the run diverges (the message gives the time).
+    ahvctl.lie.SingularDecouplingError
+        If A(x) becomes singular (the message gives time and state).
+    """
+    T = time_grid(t_final, dt)
+    if loop is None:
+        if controller not in CONTROLLERS:
+            raise ValueError(f"unknown controller {controller!r}; valid: "
+                             f"{', '.join(CONTROLLERS)}")
+        loop = closed_loop(controller, perturbations)
+    elif perturbations is not None:
+        raise ValueError("give perturbations to closed_loop() when passing "
+                         "a prebuilt loop")
+    U = np.vstack([sample_signal(command, T, 2, "command"),
+                   sample_signal(disturbance, T, 6, "disturbance")])
+    x_plant = trim().x if x0 is None else np.asarray(x0, dtype=float)
+    if x_plant.shape != (7,) or not np.all(np.isfinite(x_plant)):
+        raise ValueError(f"x0 must be 7 finite plant states "
+                         f"({', '.join(STATE_NAMES)}), got {x_plant}")
+    X0 = x_plant if loop.nstates == 7 else np.concatenate(
+        [x_plant, remark3_initial_state(x_plant)])
+    kwargs = dict(solve_ivp_kwargs or {})
+    if method is RK4:
+        kwargs.setdefault("dt", dt)
+    try:
+        resp = ct.input_output_response(
+            loop, T, U, X0, params=params, solve_ivp_method=method,
+            solve_ivp_kwargs=kwargs)
+    except RuntimeError as exc:
+        if "solve_ivp failed" in str(exc):
+            raise SimulationError(
+                f"{loop.name}: {str(exc).replace('solve_ivp failed: ', '')}"
+            ) from None
+        raise
+    return _with_estimates(resp, loop)
+
+
+def _with_estimates(resp: ct.TimeResponseData, loop) -> ct.TimeResponseData:
+    """Put outputs in a fixed order and add zero w_hat for a baseline loop."""
+    labels = list(resp.output_labels)
+    y = np.asarray(resp.outputs)
+    head = list(STATE_NAMES + INPUT_NAMES + W_HAT)
+    rows = [y[labels.index(n)] if n in labels else np.zeros(y.shape[1])
+            for n in head]
+    extra = [n for n in labels if n not in head]
+    rows += [y[labels.index(n)] for n in extra]
+    return ct.TimeResponseData(
+        resp.time, np.vstack(rows), resp.states, resp.inputs,
+        output_labels=head + extra, state_labels=resp.state_labels,
+        input_labels=list(resp.input_labels), sysname=loop.name,
+        title=f"ahvctl simulation of {loop.name}", return_x=True)
+
+
