@@ -14,6 +14,11 @@ plant         the plant block (``ct.nlsys``)
 trim          level-flight trim with ``ct.find_operating_point``
 linear        linearisation at trim, modes, controllability
 solvers       fixed-step RK4 for ``ct.input_output_response``
+observer      the finite-time NDO block (eq. 15)
+controllers   baseline NDI, NDOBC and naive compensation blocks (eq. 18)
+loop          the Fig. 1 interconnect
+simulate      runs from trim
+errors        SimulationError, EnvelopeError
 """
 
 from .constants import (
@@ -39,7 +44,9 @@ from .linear import (
     open_loop_linearization,
 )
 from .model import equations_of_motion, symbolic_model
+from .observer import observer_system, remark3_initial_state
 from .plant import plant_system
+from .simulate import simulate
 from .solvers import RK4
 from .trim import Trim, TrimError, trim
 

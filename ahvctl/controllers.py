@@ -50,7 +50,10 @@ import control as ct
 import numpy as np
 
 from .codegen import LIE_LAYOUT, compiled
-from .constants import GAINS_H, GAINS_V, INPUT_NAMES, STATE_NAMES, THRUST_SWITCH_BETA
+from .constants import (
+    ENVELOPE, GAINS_H, GAINS_V, INPUT_NAMES, STATE_NAMES, THRUST_SWITCH_BETA,
+)
+from .errors import EnvelopeError
 from .lie import SingularDecouplingError
 from .model import constants_vector
 from .observer import W_HAT
@@ -68,6 +71,10 @@ _NOMINAL = (constants_vector(None, "low").tolist(),
 _LP0 = LIE_LAYOUT["Lp"].start
 #: Relative determinant below which A(x) counts as singular.
 SINGULAR_RTOL = 1e-10
+#: The controller refuses states outside these bounds (EnvelopeError).
+_V_LO, _V_HI = ENVELOPE["V"]
+_H_LO, _H_HI = ENVELOPE["h"]
+_A_LO, _A_HI = ENVELOPE["alpha"]
 
 
 class HurwitzError(ValueError):
@@ -196,9 +203,19 @@ def control_law(t: float, x: list, yr: tuple, w_hat: list | None,
 
     Raises
     ------
+    EnvelopeError
+        If V, h or alpha lie outside :data:`~ahvctl.constants.ENVELOPE`
+        (a diverging run); the message gives the time and state.
     SingularDecouplingError
         If A(x) is singular; the message gives the time and state.
     """
+    if not (_V_LO <= x[0] <= _V_HI and _H_LO <= x[2] <= _H_HI
+            and _A_LO <= x[3] <= _A_HI):
+        raise EnvelopeError(
+            f"state left the model's envelope at t = {t:.4f} s: "
+            f"{_state_text(x)} (envelope: V in [{_V_LO:g}, {_V_HI:g}] ft/s, "
+            f"h in [{_H_LO:g}, {_H_HI:g}] ft, alpha in [{_A_LO:g}, "
+            f"{_A_HI:g}] rad)")
     g, weights = _law_coefficients(gains, compensation)
     T = _LIE(x, _NOMINAL[0] if x[5] < THRUST_SWITCH_BETA else _NOMINAL[1])
     z0, z1, z2, z3, z4, z5, z6, B1, B2, a11, a12, a21, a22 = T[:13]
@@ -215,12 +232,15 @@ def control_law(t: float, x: list, yr: tuple, w_hat: list | None,
     det = a11 * a22 - a12 * a21
     scale = (abs(a11) + abs(a12)) * (abs(a21) + abs(a22))
     if not abs(det) > SINGULAR_RTOL * scale:
-        names = ", ".join(f"{n}={v:.6g}" for n, v in zip(STATE_NAMES, x))
         raise SingularDecouplingError(
             f"decoupling matrix A(x) singular at t = {t:.4f} s "
             f"(det = {det:.3g}, A = [[{a11:.4g}, {a12:.4g}], [{a21:.4g}, "
-            f"{a22:.4g}]]); state: {names}")
+            f"{a22:.4g}]]); state: {_state_text(x)}")
     return ((a22 * r1 - a12 * r2) / det, (a11 * r2 - a21 * r1) / det)
+
+
+def _state_text(x) -> str:
+    return ", ".join(f"{n}={v:.6g}" for n, v in zip(STATE_NAMES, x))
 
 
 def controller_system(compensation: str = "full", gains: Gains | None = None,

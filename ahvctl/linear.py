@@ -7,7 +7,8 @@ rad), so no single step suits them all.  :func:`linearize_scaled` therefore
 linearises a copy of the system written in scaled coordinates
 ``x = S_x xs``, ``u = S_u us`` (with python-control's own ``ct.linearize``)
 and maps the result back: ``A = S_x A_s S_x^-1``, ``B = S_x B_s S_u^-1``,
-``C = C_s S_x^-1``, ``D = D_s S_u^-1``.
+``C = C_s S_x^-1``, ``D = D_s S_u^-1``.  Calling ``ct.linearize`` once with
+``eps`` and once with ``-eps`` and averaging gives a central difference.
 """
 
 from __future__ import annotations
@@ -53,8 +54,8 @@ def _scale_vector(labels, table, default=1.0):
 
 
 def linearize_scaled(sys: ct.NonlinearIOSystem, xeq, ueq, *, eps: float = 1e-6,
-                     state_scale=None, input_scale=None, params=None
-                     ) -> ct.StateSpace:
+                     state_scale=None, input_scale=None, params=None,
+                     central: bool = True) -> ct.StateSpace:
     """``ct.linearize`` with a per-signal finite-difference step.
 
     Parameters
@@ -70,6 +71,9 @@ def linearize_scaled(sys: ct.NonlinearIOSystem, xeq, ueq, *, eps: float = 1e-6,
         :data:`STATE_SCALE` by signal name (other signals: 1).
     params : dict, optional
         Passed to the system.
+    central : bool
+        Average ``ct.linearize`` with ``+eps`` and ``-eps`` (a central
+        difference, error O(eps^2) instead of O(eps)).  Default True.
 
     Returns
     -------
@@ -95,6 +99,10 @@ def linearize_scaled(sys: ct.NonlinearIOSystem, xeq, ueq, *, eps: float = 1e-6,
     scaled = ct.nlsys(upd, out, states=sys.nstates, inputs=sys.ninputs,
                       outputs=sys.noutputs, name=sys.name + "_scaled")
     L = ct.linearize(scaled, xeq / sx, ueq / su, eps=eps)
+    if central:     # forward and backward differences averaged
+        Lb = ct.linearize(scaled, xeq / sx, ueq / su, eps=-eps)
+        L = ct.ss((L.A + Lb.A) / 2, (L.B + Lb.B) / 2, (L.C + Lb.C) / 2,
+                  (L.D + Lb.D) / 2)
     A = (L.A * sx[:, None]) / sx[None, :]
     B = (L.B * sx[:, None]) / su[None, :]
     C = L.C / sx[None, :]
@@ -196,22 +204,19 @@ def controllability_rank(sys: ct.StateSpace, inputs=("delta_e", "beta_c"),
 # --------------------------------------------------------------------------
 # Closed loop at trim
 # --------------------------------------------------------------------------
-def reference_model(gains: Gains = Gains()) -> ct.TransferFunction:
-    """The linear reference model the exact linearisation produces.
+def reference_model(gains: Gains = Gains()) -> ct.StateSpace:
+    """The linear reference model that exact linearisation produces.
 
     ``V/yr_V = c10 / (s^3 + c12 s^2 + c11 s + c10)`` and
-    ``h/yr_h = c20 / (s^4 + c23 s^3 + c22 s^2 + c21 s + c20)``, as a 2x2
-    diagonal transfer matrix (inputs ``yr_V, yr_h``, outputs ``V, h``).
+    ``h/yr_h = c20 / (s^4 + c23 s^3 + c22 s^2 + c21 s + c20)``: a diagonal
+    2x2 system (inputs ``yr_V, yr_h``, outputs ``V, h``), as a state space
+    (MIMO transfer-function conversion would need slycot).
     """
-    tv = ct.tf([gains.c10], gains.velocity_polynomial)
-    th = ct.tf([gains.c20], gains.altitude_polynomial)
-    zero = ct.tf([0], [1])
-    return ct.tf([[tv.num[0][0], zero.num[0][0]],
-                  [zero.num[0][0], th.num[0][0]]],
-                 [[tv.den[0][0], zero.den[0][0]],
-                  [zero.den[0][0], th.den[0][0]]],
-                 inputs=["yr_V", "yr_h"], outputs=list(OUTPUT_NAMES),
-                 name="reference")
+    tv = ct.ss(ct.tf([gains.c10], gains.velocity_polynomial))
+    th = ct.ss(ct.tf([gains.c20], gains.altitude_polynomial))
+    ref = ct.append(tv, th)
+    return ct.ss(ref.A, ref.B, ref.C, ref.D, inputs=["yr_V", "yr_h"],
+                 outputs=list(OUTPUT_NAMES), name="reference")
 
 
 def closed_loop_linearization(controller: str = "baseline",

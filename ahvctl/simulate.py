@@ -17,20 +17,17 @@ import control as ct
 import numpy as np
 
 from .constants import INPUT_NAMES, STATE_NAMES
+from .errors import EnvelopeError, SimulationError
 from .loop import CONTROLLERS, closed_loop
 from .observer import W_HAT, remark3_initial_state
 from .solvers import DEFAULT_DT, RK4
 from .trim import trim
 
-__all__ = ["simulate", "SimulationError", "time_grid", "DEFAULT_COMMAND",
-           "sample_signal"]
+__all__ = ["simulate", "SimulationError", "EnvelopeError", "time_grid",
+           "DEFAULT_COMMAND", "sample_signal"]
 
 #: The paper's commands: V = 15,180 ft/s (+120), h = 112,000 ft (+2,000).
 DEFAULT_COMMAND = (15180.0, 112000.0)
-
-
-class SimulationError(RuntimeError):
-    """A run that diverged or could not be integrated."""
 
 
 def time_grid(t_final: float, dt: float) -> np.ndarray:
@@ -64,13 +61,18 @@ def sample_signal(signal, T: np.ndarray, size: int, name: str) -> np.ndarray:
     if signal is None:
         return np.zeros((size, len(T)))
     if callable(signal):
+        out = None
         try:        # vectorised callables first: one call on the whole grid
             out = np.asarray(signal(T), dtype=float)
-            if out.shape != (size, len(T)):
-                raise ValueError
-        except Exception:       # noqa: BLE001 - fall back to point by point
-            out = np.array([np.broadcast_to(np.asarray(signal(t), float),
-                                            (size,)) for t in T]).T
+        except Exception:       # noqa: BLE001 - try point by point below
+            out = None
+        if out is None or out.shape != (size, len(T)):
+            first = np.asarray(signal(float(T[0])), dtype=float)
+            if first.shape != (size,):
+                raise ValueError(
+                    f"{name} must give {size} values per time, got "
+                    f"{first.tolist()} at t = {T[0]:g} s")
+            out = np.array([signal(float(t)) for t in T], dtype=float).T
     else:
         out = np.asarray(signal, dtype=float)
         if out.shape == (size,):
@@ -136,6 +138,9 @@ def simulate(controller: str = "ndobc", *, t_final: float = 150.0,
         Bad horizon, step, command, disturbance or controller name.
     SimulationError
         If the run diverges (the message gives the time).
+    EnvelopeError
+        If the state leaves the model's envelope (a ``SimulationError``; the
+        controller checks V, h and alpha on every call).
     ahvctl.lie.SingularDecouplingError
         If A(x) becomes singular (the message gives time and state).
     """

@@ -1,0 +1,28 @@
+"""Every example runs headless (short horizons where they take one)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+SHORT = {"fig1_loop.py": ["--t-final", "10"]}
+
+
+@pytest.mark.parametrize("script", sorted(p.name for p in EXAMPLES.glob("*.py")))
+def test_example_runs(script, tmp_path):
+    env = dict(os.environ, AHVCTL_TEST_EXAMPLES="1", MPLBACKEND="Agg")
+    args = list(SHORT.get(script, []))
+    if script == "fig1_loop.py":
+        args += ["--out", str(tmp_path / "fig1.png")]
+    res = subprocess.run([sys.executable, str(EXAMPLES / script), *args],
+                         capture_output=True, text=True, env=env, timeout=600,
+                         cwd=tmp_path, check=False)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.strip()
+    if script == "fig1_loop.py":
+        assert (tmp_path / "fig1.png").stat().st_size > 10_000

@@ -1,0 +1,96 @@
+"""Closed-loop linear analysis at trim and the paper's algebra (eqs. 19-25)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ahvctl.controllers import Gains, HurwitzError, check_gains
+from ahvctl.linear import (
+    closed_loop_linearization, dc_gains, eigenvalue_table, eq23_matrices,
+    eq23_residuals, lumped_disturbance_map)
+
+
+def test_baseline_eigenvalues_are_the_polynomial_roots():
+    table = eigenvalue_table()
+    assert len(table) == 7
+    assert sorted(lbl for *_, lbl in table).count("velocity") == 3
+    # the paper's gains place the poles at -0.4, -0.5, -0.8 (V) and
+    # -0.4, -0.5, -0.6, -0.8 (h); double roots split by ~1e-7 numerically
+    for ev, root, _ in table:
+        assert abs(ev - root) < 1e-5
+    assert sorted(round(r.real, 6) for _, r, _ in table) == [
+        -0.8, -0.8, -0.6, -0.5, -0.5, -0.4, -0.4]
+
+
+def test_eigenvalues_follow_other_gains():
+    # distinct roots (repeated ones are ill-conditioned: a 4-fold root moves
+    # by eps^(1/4) under a finite-difference error eps)
+    g = Gains(c10=3.0, c11=6.5, c12=4.5,                 # (s+1)(s+1.5)(s+2)
+              c20=24.0, c21=50.0, c22=35.0, c23=10.0)    # (s+1)(s+2)(s+3)(s+4)
+    ev = np.sort(np.linalg.eigvals(closed_loop_linearization("baseline",
+                                                             gains=g).A).real)
+    np.testing.assert_allclose(ev, [-4, -3, -2, -2, -1.5, -1, -1], atol=1e-4)
+
+
+def test_hurwitz_check():
+    check_gains(Gains())
+    with pytest.raises(HurwitzError, match="roots"):
+        check_gains(Gains(c11=0.05))        # s^3 + 1.7 s^2 + 0.05 s + 0.16
+    with pytest.raises(ValueError, match="not finite"):
+        check_gains(Gains(c23=float("inf")))
+
+
+def test_ndo_loop_has_no_linearisation():
+    with pytest.raises(ValueError, match="not differentiable"):
+        closed_loop_linearization("ndobc")
+
+
+def test_lumped_disturbance_map():
+    M = lumped_disturbance_map()
+    expected = np.eye(6)
+    expected[3, 1] = -1.0                    # w4 = d4 - d2 (SPEC §2)
+    np.testing.assert_allclose(M, expected, atol=1e-12)
+
+
+def test_dc_gain_zero_with_perfect_compensation():
+    g = dc_gains("full")
+    U, C = g["uncompensated"], g["compensated"]
+    # every d_i moves (V, h) without compensation ...
+    assert np.all(np.abs(U).max(axis=0) > 1e-3)
+    # ... and perfect compensation removes it (to finite-difference accuracy)
+    assert np.all(np.abs(C) <= 1e-5 * np.abs(U).max(axis=0))
+
+
+def test_naive_compensation_leaves_dc_gain():
+    g = dc_gains("naive")
+    C, U = g["compensated"], g["uncompensated"]
+    # mismatched channels are not cancelled by input-channel compensation
+    assert np.abs(C[1, 1]) > 0.1 * np.abs(U[1, 1])      # d2 -> h
+
+
+def test_eq23_identities(nominal_trim):
+    x = nominal_trim.x + np.array([50.0, 0.003, 300.0, 0.005, 0.002, 0.05, 0.01])
+    Dres, Rres = eq23_residuals(x, (15180.0, 112000.0))
+    m = eq23_matrices(x)
+    assert np.abs(m["D"]).max() > 1.0                     # not trivially zero
+    # C Abar^-1 D(x) = 0 relative to the size of D
+    assert np.abs(Dres).max() < 1e-12 * np.abs(m["D"]).max() * 100
+    assert np.abs(Rres).max() < 1e-9 * 112000.0
+    # Abar has the eq. (19) polynomials as characteristic polynomials
+    np.testing.assert_allclose(np.poly(m["Abar"][:3, :3]),
+                               Gains().velocity_polynomial, atol=1e-12)
+    np.testing.assert_allclose(np.poly(m["Abar"][3:, 3:]),
+                               Gains().altitude_polynomial, atol=1e-12)
+
+
+def test_eq23_fails_for_naive_gamma(nominal_trim):
+    """The identity is specific to the paper's Gamma: with the naive one
+    C Abar^-1 D(x) != 0 (this is why the naive design keeps offsets)."""
+    m = eq23_matrices(nominal_trim.x)
+    Lp = m["D"] - m["Phi"]                  # D = Lp rows + Phi
+    Dn = Lp.copy()
+    Dn[2] -= Lp[2]
+    Dn[6] -= Lp[6]
+    res = m["C"] @ np.linalg.inv(m["Abar"]) @ Dn
+    assert np.abs(res).max() > 1e-3
