@@ -22,27 +22,21 @@ errors        SimulationError, EnvelopeError
 """
 
 from .constants import (
-    CRUISE,
-    DISTURBANCE_NAMES,
-    INPUT_NAMES,
-    NOMINAL,
-    OUTPUT_NAMES,
-    PERTURBATION_NAMES,
-    STATE_NAMES,
+    CRUISE, DISTURBANCE_NAMES, INPUT_NAMES, NOMINAL, OUTPUT_NAMES,
+    PERTURBATION_NAMES, STATE_NAMES,
 )
+from .controllers import Gains, HurwitzError, check_gains, controller_system
+from .errors import EnvelopeError, SimulationError
 from .lie import (
-    SingularDecouplingError,
-    classify_disturbance,
-    disturbance_relative_degree,
-    input_relative_degree,
-    lie_derivative,
+    SingularDecouplingError, classify_disturbance, disturbance_relative_degree,
+    input_relative_degree, lie_derivative,
 )
 from .linear import (
-    controllability_rank,
-    linearize_scaled,
-    name_modes,
-    open_loop_linearization,
+    closed_loop_linearization, controllability_rank, dc_gains, eigenvalue_table,
+    eq23_residuals, linearize_scaled, name_modes, open_loop_linearization,
+    reference_model,
 )
+from .loop import closed_loop, loop_with_estimate_input
 from .model import equations_of_motion, symbolic_model
 from .observer import observer_system, remark3_initial_state
 from .plant import plant_system
@@ -53,27 +47,22 @@ from .trim import Trim, TrimError, trim
 __version__ = "0.1.0"
 
 __all__ = [
-    "CRUISE",
-    "DISTURBANCE_NAMES",
-    "INPUT_NAMES",
-    "NOMINAL",
-    "OUTPUT_NAMES",
-    "PERTURBATION_NAMES",
-    "RK4",
-    "STATE_NAMES",
-    "SingularDecouplingError",
-    "Trim",
-    "TrimError",
-    "classify_disturbance",
-    "controllability_rank",
-    "disturbance_relative_degree",
-    "equations_of_motion",
-    "input_relative_degree",
-    "lie_derivative",
-    "linearize_scaled",
-    "name_modes",
-    "open_loop_linearization",
-    "plant_system",
+    # constants and model
+    "CRUISE", "DISTURBANCE_NAMES", "INPUT_NAMES", "NOMINAL", "OUTPUT_NAMES",
+    "PERTURBATION_NAMES", "STATE_NAMES", "equations_of_motion",
     "symbolic_model",
-    "trim",
+    # relative degrees
+    "SingularDecouplingError", "classify_disturbance",
+    "disturbance_relative_degree", "input_relative_degree", "lie_derivative",
+    # blocks and loop
+    "plant_system", "observer_system", "remark3_initial_state",
+    "controller_system", "Gains", "HurwitzError", "check_gains",
+    "closed_loop", "loop_with_estimate_input",
+    # trim, simulation
+    "Trim", "TrimError", "trim", "RK4", "simulate", "SimulationError",
+    "EnvelopeError",
+    # linear analysis
+    "linearize_scaled", "open_loop_linearization", "name_modes",
+    "controllability_rank", "closed_loop_linearization", "eigenvalue_table",
+    "dc_gains", "eq23_residuals", "reference_model",
 ]
