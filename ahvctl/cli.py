@@ -4,6 +4,9 @@
 
     ahvctl trim [--V FT_S] [--h FT] [--json]
     ahvctl linearize [--V FT_S] [--h FT] [--json]
+    ahvctl reproduce --out DIR [--t-final S] [--dt S] [--jobs J]
+    ahvctl simulate --scenario NAME --controller {ndobc,baseline,naive}
+                    [--t-final S] [--dt S] [--out FILE.csv] [--plot FILE.png]
 
 Bad arguments exit with status 2 and a one-line message on stderr.
 """
@@ -14,6 +17,7 @@ import argparse
 import json
 import math
 import sys
+import time
 import warnings
 
 import numpy as np
@@ -36,6 +40,30 @@ def _finite_float(text: str) -> float:
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
     return value
+
+
+def _positive_float(text: str) -> float:
+    value = _finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1: {text!r}")
+    return value
+
+
+def _add_run_options(p: argparse.ArgumentParser, default_t: str) -> None:
+    p.add_argument("--t-final", type=_positive_float, default=None,
+                   metavar="S", help=f"horizon [s] (default {default_t})")
+    p.add_argument("--dt", type=_positive_float, default=0.01, metavar="S",
+                   help="RK4 step and output spacing [s] (default 0.01)")
 
 
 def _add_flight_condition(p: argparse.ArgumentParser) -> None:
@@ -62,6 +90,24 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("linearize",
                        help="open-loop linearisation at trim: A, B, modes")
     _add_flight_condition(p)
+
+    from .loop import CONTROLLERS
+    from .scenarios import SCENARIOS
+
+    p = sub.add_parser("reproduce",
+                       help="the paper's six runs: Figs. 2-4, observer "
+                            "figure, metrics.csv/json")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="output directory")
+    _add_run_options(p, "150")
+    p.add_argument("--jobs", type=_positive_int, default=None, metavar="J",
+                   help="worker processes (default: all cores)")
+    p = sub.add_parser("simulate", help="one run of one scenario")
+    p.add_argument("--scenario", required=True, choices=list(SCENARIOS))
+    p.add_argument("--controller", default="ndobc", choices=list(CONTROLLERS))
+    _add_run_options(p, "the scenario's, 150")
+    p.add_argument("--out", metavar="FILE.csv", help="write the run as CSV")
+    p.add_argument("--plot", metavar="FILE.png", help="write a figure")
     return parser
 
 
@@ -116,7 +162,65 @@ def _cmd_linearize(args) -> int:
     return 0
 
 
-_COMMANDS = {"trim": _cmd_trim, "linearize": _cmd_linearize}
+def _cmd_reproduce(args) -> int:
+    from .reproduce import PAPER_STUDIES, metrics_table, reproduce
+    from .scenarios import SCENARIOS
+    from .simulate import time_grid
+
+    for name in PAPER_STUDIES:      # check the grid before running anything
+        time_grid(args.t_final or SCENARIOS[name].t_final, args.dt)
+    t0 = time.perf_counter()
+    print(f"ahvctl reproduce: 6 runs (3 studies x NDOBC/baseline), "
+          f"dt = {args.dt:g} s -> {args.out}", flush=True)
+    metrics = reproduce(args.out, t_final=args.t_final, dt=args.dt,
+                        jobs=args.jobs,
+                        progress=lambda line: print("  " + line, flush=True))
+    print(metrics_table(metrics))
+    print(f"wrote fig2.png fig3.png fig4.png fig2_observer.png metrics.csv "
+          f"metrics.json to {args.out}")
+    print(f"total time {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+#: CSV columns of ``ahvctl simulate --out``.
+CSV_COLUMNS = ("time", "V", "gamma", "h", "alpha", "q", "beta", "beta_dot",
+               "delta_e", "beta_c", "w_hat1", "w_hat2", "w_hat3", "w_hat4",
+               "w_hat5", "w_hat6")
+
+
+def _cmd_simulate(args) -> int:
+    from .metrics import run_metrics
+    from .scenarios import get_scenario, run_scenario
+    from .simulate import time_grid
+
+    sc = get_scenario(args.scenario)
+    time_grid(args.t_final or sc.t_final, args.dt)
+    t0 = time.perf_counter()
+    resp = run_scenario(sc, args.controller, t_final=args.t_final, dt=args.dt)
+    wall = time.perf_counter() - t0
+    labels = list(resp.output_labels)
+    if args.out:
+        data = np.vstack([resp.time] + [resp.outputs[labels.index(c)]
+                                        for c in CSV_COLUMNS[1:]]).T
+        np.savetxt(args.out, data, delimiter=",", header=",".join(CSV_COLUMNS),
+                   comments="", fmt="%.10g")
+    if args.plot:
+        import matplotlib
+        matplotlib.use("Agg")
+        from .plots import response_figure
+        response_figure(resp, sc.command,
+                        f"{sc.title}: {args.controller}").savefig(args.plot,
+                                                                  dpi=110)
+    m = run_metrics(resp, sc.command, scenario=sc.name,
+                    controller=args.controller)
+    print(f"{sc.name} / {args.controller}: {resp.time[-1]:g} s simulated in "
+          f"{wall:.1f} s; end error V {m.end_error_V:+.4f} ft/s, "
+          f"h {m.end_error_h:+.3f} ft")
+    return 0
+
+
+_COMMANDS = {"trim": _cmd_trim, "linearize": _cmd_linearize,
+             "reproduce": _cmd_reproduce, "simulate": _cmd_simulate}
 
 
 def main(argv: list[str] | None = None) -> int:

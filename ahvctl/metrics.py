@@ -1,0 +1,104 @@
+"""Tracking metrics of a run.
+
+All errors are ``y - y_r`` for y = (V, h) against the commanded values.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.integrate import trapezoid
+
+__all__ = ["RunMetrics", "run_metrics", "settling_time", "METRIC_FIELDS"]
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """Metrics of one run (units: ft/s for V, ft for h, rad, s).
+
+    ``settle_*`` is the time after which the error stays within 2 % of the
+    commanded step (NaN if it never does within the horizon).
+    """
+
+    scenario: str
+    controller: str
+    end_error_V: float
+    end_error_h: float
+    max_error_last20_V: float
+    max_error_last20_h: float
+    iae_V: float
+    iae_h: float
+    settle_V: float
+    settle_h: float
+    peak_abs_delta_e: float
+    beta_c_min: float
+    beta_c_max: float
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+METRIC_FIELDS = tuple(RunMetrics.__dataclass_fields__)
+
+
+def settling_time(t: np.ndarray, err: np.ndarray, band: float) -> float:
+    """First time after which |err| stays within ``band`` (NaN if never).
+
+    Parameters
+    ----------
+    t, err : ndarray
+        Times and error samples.
+    band : float
+        Half-width of the band (> 0).
+    """
+    outside = np.flatnonzero(np.abs(err) > band)
+    if outside.size == 0:
+        return float(t[0])
+    if outside[-1] == len(t) - 1:
+        return math.nan
+    return float(t[outside[-1] + 1])
+
+
+def _sig(resp, name):
+    return np.asarray(resp.outputs[list(resp.output_labels).index(name)])
+
+
+def run_metrics(resp, command, *, y0=(15060.0, 110000.0), scenario: str = "",
+                controller: str = "", window: float = 20.0,
+                band: float = 0.02) -> RunMetrics:
+    """Metrics of a run.
+
+    Parameters
+    ----------
+    resp : control.TimeResponseData
+        A run from :func:`ahvctl.simulate`.
+    command : (float, float)
+        Commanded V [ft/s] and h [ft] (constant).
+    y0 : (float, float)
+        Initial V and h, for the size of the step (settling band).
+    window : float
+        Length of the final window for the largest error [s].
+    band : float
+        Settling band as a fraction of the step.
+    """
+    t = np.asarray(resp.time)
+    eV = _sig(resp, "V") - command[0]
+    eh = _sig(resp, "h") - command[1]
+    last = t >= t[-1] - window
+    step_V = abs(command[0] - y0[0]) or 1.0
+    step_h = abs(command[1] - y0[1]) or 1.0
+    beta_c = _sig(resp, "beta_c")
+    return RunMetrics(
+        scenario=scenario, controller=controller,
+        end_error_V=float(eV[-1]), end_error_h=float(eh[-1]),
+        max_error_last20_V=float(np.abs(eV[last]).max()),
+        max_error_last20_h=float(np.abs(eh[last]).max()),
+        iae_V=float(trapezoid(np.abs(eV), t)),
+        iae_h=float(trapezoid(np.abs(eh), t)),
+        settle_V=settling_time(t, eV, band * step_V),
+        settle_h=settling_time(t, eh, band * step_h),
+        peak_abs_delta_e=float(np.abs(_sig(resp, "delta_e")).max()),
+        beta_c_min=float(beta_c.min()), beta_c_max=float(beta_c.max()),
+    )

@@ -1,0 +1,174 @@
+"""Reproduce the paper's Section V: six runs, Figs. 2-4, observer figure, metrics.
+
+:func:`reproduce` runs the three studies (``disturbance``, ``case1``,
+``case2``) with NDOBC and the baseline, spreading the runs over the local
+cores, and writes into a directory:
+
+``fig2.png, fig3.png, fig4.png``
+    eight panels each, in the style of the paper's figures;
+``fig2_observer.png``
+    each lumped disturbance w_i of the Fig. 2 study against its estimate;
+``metrics.csv, metrics.json``
+    :class:`~ahvctl.metrics.RunMetrics` of every run.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Callable
+
+from .metrics import METRIC_FIELDS, RunMetrics, run_metrics
+from .scenarios import (
+    PAPER_CONTROLLERS, SCENARIOS, run_scenario, true_lumped_disturbance)
+from .solvers import DEFAULT_DT
+
+__all__ = ["reproduce", "PAPER_STUDIES", "run_many", "write_metrics",
+           "metrics_table"]
+
+#: The paper's three studies, in figure order.
+PAPER_STUDIES = ("disturbance", "case1", "case2")
+
+
+def _job(scenario: str, controller: str, t_final, dt):
+    t0 = time.perf_counter()
+    resp = run_scenario(scenario, controller, t_final=t_final, dt=dt)
+    return resp, time.perf_counter() - t0
+
+
+def run_many(pairs, *, t_final=None, dt=DEFAULT_DT, jobs: int | None = None,
+             progress: Callable[[str], None] | None = None) -> dict:
+    """Run (scenario, controller) pairs, in parallel over local processes.
+
+    Parameters
+    ----------
+    pairs : iterable of (str, str)
+        Scenario and controller names.
+    t_final, dt : float, optional
+        Horizon (default: each scenario's) and step.
+    jobs : int, optional
+        Worker processes (default: the number of cores; 1 runs in-process).
+    progress : callable, optional
+        Called with a one-line message as each run finishes.
+
+    Returns
+    -------
+    dict
+        ``{(scenario, controller): TimeResponseData}`` in the order of
+        ``pairs``, whatever order the runs finished in.
+    """
+    pairs = list(pairs)
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(pairs)))
+    done: dict = {}
+
+    def report(pair, wall):
+        if progress:
+            progress(f"[{len(done)}/{len(pairs)}] {pair[0]:12s} "
+                     f"{pair[1]:9s} {wall:6.1f} s")
+
+    if jobs == 1:
+        for pair in pairs:
+            done[pair], wall = _job(*pair, t_final, dt)
+            report(pair, wall)
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = {pool.submit(_job, *pair, t_final, dt): pair
+                       for pair in pairs}
+            for fut in as_completed(futures):
+                pair = futures[fut]
+                done[pair], wall = fut.result()
+                report(pair, wall)
+    return {pair: done[pair] for pair in pairs}
+
+
+def write_metrics(metrics: list[RunMetrics], out_dir: Path) -> None:
+    """Write ``metrics.csv`` and ``metrics.json``."""
+    rows = [m.as_dict() for m in metrics]
+    with open(out_dir / "metrics.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(METRIC_FIELDS))
+        writer.writeheader()
+        writer.writerows(rows)
+
+    def clean(v):       # JSON has no NaN: "not settled" is null
+        return None if isinstance(v, float) and v != v else v
+    with open(out_dir / "metrics.json", "w") as fh:
+        json.dump([{k: clean(v) for k, v in r.items()} for r in rows], fh,
+                  indent=1)
+
+
+def metrics_table(metrics: list[RunMetrics]) -> str:
+    """A short fixed-width table of the main metrics."""
+    lines = [f"{'scenario':12s} {'controller':10s} {'end err V':>10s} "
+             f"{'end err h':>10s} {'max|eV| 20s':>11s} {'max|eh| 20s':>11s} "
+             f"{'settle V':>8s} {'settle h':>8s}",
+             f"{'':12s} {'':10s} {'[ft/s]':>10s} {'[ft]':>10s} {'[ft/s]':>11s} "
+             f"{'[ft]':>11s} {'[s]':>8s} {'[s]':>8s}"]
+    for m in metrics:
+        def st(v):
+            return "  never" if v != v else f"{v:8.1f}"
+        lines.append(
+            f"{m.scenario:12s} {m.controller:10s} {m.end_error_V:10.3f} "
+            f"{m.end_error_h:10.2f} {m.max_error_last20_V:11.3f} "
+            f"{m.max_error_last20_h:11.2f} {st(m.settle_V)} {st(m.settle_h)}")
+    return "\n".join(lines)
+
+
+def reproduce(out_dir: str | os.PathLike, *, t_final: float | None = None,
+              dt: float = DEFAULT_DT, jobs: int | None = None,
+              progress: Callable[[str], None] | None = print,
+              dpi: int = 110) -> list[RunMetrics]:
+    """Run the paper's six runs and write figures and metrics.
+
+    Parameters
+    ----------
+    out_dir : path
+        Output directory (created if needed).
+    t_final : float, optional
+        Horizon (default 150 s, the scenarios').
+    dt : float
+        Step (default 0.01 s).
+    jobs : int, optional
+        Worker processes (default: all cores).
+    progress : callable or None
+        Receives one line per finished run.
+    dpi : int
+        Resolution of the figures.
+
+    Returns
+    -------
+    list of RunMetrics
+    """
+    import matplotlib
+    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps"):
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .plots import observer_figure, paper_figure
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    pairs = [(s, c) for s in PAPER_STUDIES for c in PAPER_CONTROLLERS]
+    runs = run_many(pairs, t_final=t_final, dt=dt, jobs=jobs,
+                    progress=progress)
+    metrics = []
+    for name in PAPER_STUDIES:
+        sc = SCENARIOS[name]
+        by_ctrl = {c: runs[name, c] for c in PAPER_CONTROLLERS}
+        fig = paper_figure(by_ctrl, sc.command, sc.title)
+        fig.savefig(out / f"{sc.figure}.png", dpi=dpi)
+        plt.close(fig)
+        metrics += [run_metrics(r, sc.command, scenario=name, controller=c)
+                    for c, r in by_ctrl.items()]
+    sc = SCENARIOS["disturbance"]
+    resp = runs["disturbance", "ndobc"]
+    w = true_lumped_disturbance(resp, sc.perturbations, sc.disturbance)
+    fig = observer_figure(resp, w, "NDO estimates in the disturbance study "
+                          "(Fig. 2 run): w_i (grey) and w_hat_i (blue)")
+    fig.savefig(out / "fig2_observer.png", dpi=dpi)
+    plt.close(fig)
+    write_metrics(metrics, out)
+    return metrics
