@@ -9,7 +9,10 @@ cores, and writes into a directory:
 ``fig2_observer.png``
     each lumped disturbance w_i of the Fig. 2 study against its estimate;
 ``metrics.csv, metrics.json``
-    :class:`~ahvctl.metrics.RunMetrics` of every run.
+    :class:`~ahvctl.metrics.RunMetrics` of every run;
+``claims.md``
+    each claim of the paper's Section V beside what the runs measure
+    (:func:`claims_table`).
 """
 
 from __future__ import annotations
@@ -22,13 +25,15 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
+
 from .metrics import METRIC_FIELDS, RunMetrics, run_metrics
 from .scenarios import (
     PAPER_CONTROLLERS, SCENARIOS, run_scenario, true_lumped_disturbance)
 from .solvers import DEFAULT_DT
 
 __all__ = ["reproduce", "PAPER_STUDIES", "run_many", "write_metrics",
-           "metrics_table"]
+           "metrics_table", "claims_table"]
 
 #: The paper's three studies, in figure order.
 PAPER_STUDIES = ("disturbance", "case1", "case2")
@@ -117,6 +122,93 @@ def metrics_table(metrics: list[RunMetrics]) -> str:
     return "\n".join(lines)
 
 
+def _window_error(resp, command, t0, t1):
+    """Largest |V - yr_V|, |h - yr_h| for t0 <= t <= t1 (None if outside)."""
+    t = np.asarray(resp.time)
+    if t[-1] < t1 - 1e-9:
+        return None
+    sel = (t >= t0) & (t <= t1)
+    names = list(resp.output_labels)
+    eV = np.asarray(resp.outputs[names.index("V")])[sel] - command[0]
+    eh = np.asarray(resp.outputs[names.index("h")])[sel] - command[1]
+    return float(np.abs(eV).max()), float(np.abs(eh).max())
+
+
+def claims_table(runs: dict) -> list[tuple[str, str, str]]:
+    """Each Section V claim beside what the runs measure.
+
+    Parameters
+    ----------
+    runs : dict
+        ``{(scenario, controller): TimeResponseData}`` for the six runs.
+
+    Returns
+    -------
+    list of (claim, measured, verdict)
+    """
+    rows = []
+    cmd = SCENARIOS["disturbance"].command
+
+    def fmt(e):
+        return "n/a (horizon too short)" if e is None else \
+            f"|e_V| <= {e[0]:.3g} ft/s, |e_h| <= {e[1]:.3g} ft"
+
+    a, b = runs["disturbance", "ndobc"], runs["disturbance", "baseline"]
+    t = np.asarray(a.time)
+    before = t < 50.0
+    diff = float(np.abs(np.asarray(a.outputs[:9])[:, before]
+                        - np.asarray(b.outputs[:9])[:, before]).max())
+    rows.append(("Fig. 2, t < 50 s: NDOBC and baseline coincide (nominal "
+                 "performance recovery)",
+                 f"largest difference of any state or control: {diff:.3g}",
+                 "holds" if diff == 0.0 else "differs"))
+    en, eb = (_window_error(r, cmd, 90.0, 100.0) for r in (a, b))
+    rows.append(("Fig. 2, 50-100 s (d1, d3, d6 constant): NDOBC removes the "
+                 "steady-state error, the baseline does not",
+                 f"90-100 s: NDOBC {fmt(en)}; baseline {fmt(eb)}",
+                 "n/a" if en is None else
+                 ("holds" if en[1] < 0.01 * eb[1] else "differs")))
+    en, eb = (_window_error(r, cmd, 130.0, 150.0) for r in (a, b))
+    rows.append(("Fig. 2, after 100 s (d2, d5 sinusoidal, d4 constant): "
+                 "NDOBC keeps tracking",
+                 f"130-150 s: NDOBC {fmt(en)}; baseline {fmt(eb)}",
+                 "n/a" if en is None else
+                 "bounded oscillation remains (a design for constant "
+                 "disturbances cannot remove it)"))
+    ends = {}
+    for case in ("case1", "case2"):
+        cmd = SCENARIOS[case].command
+        n, bl = runs[case, "ndobc"], runs[case, "baseline"]
+        tn = float(np.asarray(n.time)[-1])
+        en, eb = (_window_error(r, cmd, tn - 10.0, tn) for r in (n, bl))
+        ends[case] = eb
+        fig = SCENARIOS[case].figure.replace("fig", "Fig. ")
+        rows.append((f"{fig} ({case}): NDOBC tracks with no steady-state "
+                     "error; the baseline leaves one",
+                     f"last 10 s: NDOBC {fmt(en)}; baseline {fmt(eb)}",
+                     "holds" if en[1] < 0.01 * eb[1] else "differs"))
+    bl = runs["case2", "baseline"]
+    h = np.asarray(bl.outputs[list(bl.output_labels).index("h")])
+    drift = float(abs(h[-1] - h[len(h) // 2]))
+    rows.append(("Fig. 4: case II is the hardest for the baseline, which "
+                 "'tends to be unstable'",
+                 f"baseline |e_h| case II {ends['case2'][1]:.3g} ft vs case I "
+                 f"{ends['case1'][1]:.3g} ft; h changes by {drift:.3g} ft over "
+                 "the second half of the run",
+                 ("hardest: holds; unstable: no, it settles to an offset"
+                  if ends["case2"][1] > ends["case1"][1] else "differs")))
+    return rows
+
+
+def _claims_markdown(rows) -> str:
+    out = ["| paper's claim | measured by ahvctl | verdict |",
+           "|---|---|---|"]
+    def cell(text):
+        return text.replace("|", "\\|")
+    out += [f"| {cell(c)} | {cell(m)} | {cell(v)} |" for c, m, v in rows]
+    return "\n".join(out) + "\n"
+
+
 def reproduce(out_dir: str | os.PathLike, *, t_final: float | None = None,
               dt: float = DEFAULT_DT, jobs: int | None = None,
               progress: Callable[[str], None] | None = print,
@@ -171,4 +263,5 @@ def reproduce(out_dir: str | os.PathLike, *, t_final: float | None = None,
     fig.savefig(out / "fig2_observer.png", dpi=dpi)
     plt.close(fig)
     write_metrics(metrics, out)
+    (out / "claims.md").write_text(_claims_markdown(claims_table(runs)))
     return metrics

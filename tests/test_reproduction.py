@@ -161,6 +161,7 @@ def test_cli_simulate_csv_and_plot(tmp_path, capsys):
 def test_cli_reproduce_short(tmp_path, capsys):
     assert main(["reproduce", "--out", str(tmp_path), "--t-final", "3",
                  "--jobs", "2"]) == 0
+    assert "nominal performance recovery" in (tmp_path / "claims.md").read_text()
     for f in ("fig2.png", "fig3.png", "fig4.png", "fig2_observer.png"):
         assert (tmp_path / f).stat().st_size > 10_000
     with open(tmp_path / "metrics.csv") as fh:
