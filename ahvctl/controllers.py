@@ -49,7 +49,7 @@ from math import isfinite
 import control as ct
 import numpy as np
 
-from .codegen import LIE_LAYOUT, compiled
+from .codegen import LIE_LAYOUT, compiled, resolve_backend
 from .constants import (
     ENVELOPE, GAINS_H, GAINS_V, INPUT_NAMES, STATE_NAMES, THRUST_SWITCH_BETA,
 )
@@ -244,7 +244,8 @@ def _state_text(x) -> str:
 
 
 def controller_system(compensation: str = "full", gains: Gains | None = None,
-                      name: str = "controller") -> ct.NonlinearIOSystem:
+                      name: str = "controller", backend: str | None = None
+                      ) -> ct.NonlinearIOSystem:
     """Create a controller block of eq. (18).
 
     Parameters
@@ -254,9 +255,13 @@ def controller_system(compensation: str = "full", gains: Gains | None = None,
         has no ``w_hat`` inputs), ``'naive'`` the input-channel-only
         compensation.
     gains : Gains, optional
-        The c_ik (default: the paper's); validated (eq. 19).
+        The c_ik (default: the paper's); validated (eq. 19).  They are the
+        block's parameters ``c10 ... c23``, so they can also be changed per
+        run (``params=`` of ``ct.input_output_response``).
     name : str
         System name.
+    backend : {'numba', 'python'}, optional
+        Implementation of the law (default: numba if installed).
 
     Returns
     -------
@@ -272,27 +277,54 @@ def controller_system(compensation: str = "full", gains: Gains | None = None,
         raise ValueError(f"unknown compensation {compensation!r}; valid: "
                          f"{', '.join(COMPENSATIONS)}")
     gains = check_gains(gains or Gains())
+    defaults = tuple(gains.as_params().values())
     compensated = compensation != "none"
     inputs = list(STATE_NAMES + COMMAND_NAMES + (W_HAT if compensated else ()))
-    cache = {"key": None, "out": None}
+    numba = resolve_backend(backend) == "numba"
+    if numba:
+        kernel = compiled().module.control_law_k
+        c_low, c_high = (np.array(c) for c in _NOMINAL)
+        envelope = np.array(ENVELOPE["V"] + ENVELOPE["h"] + ENVELOPE["alpha"])
+        no_w_hat = np.zeros(6)
+    # Per run (params dict): validated gains; per call: the last result, as
+    # python-control evaluates a static block up to three times with the
+    # same inputs in one right-hand-side call.
+    state = {"params": None, "key": None}
 
     def output(t, x_, u, params):
+        if params is not state["params"]:
+            gvals = tuple(float(params.get(k, v))
+                          for k, v in zip(GAIN_NAMES, defaults))
+            _, weights = _law_coefficients(gvals, compensation)   # validates
+            state.update(params=params, gvals=gvals, key=None,
+                         g=np.array(gvals),
+                         weights=np.array(weights, dtype=float).reshape(-1, 3))
         key = u.tobytes()
-        gvals = tuple(params.get(k, v) for k, v in zip(
-            GAIN_NAMES, (gains.c10, gains.c11, gains.c12, gains.c20,
-                         gains.c21, gains.c22, gains.c23)))
-        if key == cache["key"] and gvals == cache["gains"]:
-            return cache["out"]
-        ul = u.tolist()
-        if ul[0] == 0.0 and not any(ul[1:7]):
+        if key == state["key"]:
+            return state["out"]
+        if u[0] == 0.0 and not u[1:7].any():
             # python-control's first static pass: internal inputs still 0
-            return (0.0, 0.0)
-        out = control_law(t, ul[:7], (ul[7], ul[8]),
-                          ul[9:15] if compensated else None, gvals,
-                          compensation)
-        cache.update(key=key, out=out, gains=gvals)
+            return _ZERO_U
+        if numba:
+            res = kernel(u[:7], u[7:9], u[9:15] if compensated else no_w_hat,
+                         state["g"], state["weights"], c_low, c_high, envelope,
+                         SINGULAR_RTOL)
+            if res[2] != 0.0:     # the reference raises the detailed error
+                ul = u.tolist()
+                control_law(t, ul[:7], (ul[7], ul[8]),
+                            ul[9:15] if compensated else None, state["gvals"],
+                            compensation)
+            out = res[:2]
+        else:
+            ul = u.tolist()
+            out = control_law(t, ul[:7], (ul[7], ul[8]),
+                              ul[9:15] if compensated else None,
+                              state["gvals"], compensation)
+        state.update(key=key, out=out)
         return out
 
     return ct.nlsys(None, output, name=name, inputs=inputs,
-                    outputs=list(INPUT_NAMES),
-                    params=gains.as_params())
+                    outputs=list(INPUT_NAMES), params=gains.as_params())
+
+
+_ZERO_U = (0.0, 0.0)

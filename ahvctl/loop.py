@@ -33,6 +33,7 @@ import control as ct
 from .constants import DISTURBANCE_NAMES, INPUT_NAMES, NDO_L, NDO_LAMBDA, STATE_NAMES
 from .controllers import COMMAND_NAMES, Gains, controller_system
 from .observer import NDO_STATES, W_HAT, observer_system
+from .interconnect import scheduled
 from .plant import plant_system
 
 __all__ = ["closed_loop", "loop_with_estimate_input", "CONTROLLERS", "LOOP_INPUTS",
@@ -47,7 +48,9 @@ DIAGRAM = __doc__.split("::\n")[1].split("\n\nBlocks")[0]
 
 def closed_loop(controller: str = "ndobc", perturbations=None, *,
                 gains: Gains | None = None, ndo_lambda=NDO_LAMBDA,
-                ndo_L=NDO_L, name: str | None = None) -> ct.InterconnectedSystem:
+                ndo_L=NDO_L, name: str | None = None,
+                backend: str | None = None, schedule: bool = True
+                ) -> ct.InterconnectedSystem:
     """The closed loop of Fig. 1.
 
     Parameters
@@ -64,6 +67,13 @@ def closed_loop(controller: str = "ndobc", perturbations=None, *,
         Observer gains (default: the paper's).
     name : str, optional
         System name (default ``'ahv_<controller>'``).
+    backend : {'numba', 'python'}, optional
+        Implementation of the blocks' inner loops (default: numba if
+        installed; ``'python'`` is the plain-Python reference).
+    schedule : bool
+        Evaluate each block once per call in a precomputed order
+        (:class:`~ahvctl.interconnect.ScheduledInterconnect`, the default)
+        instead of python-control's iteration; the results are identical.
 
     Returns
     -------
@@ -77,20 +87,22 @@ def closed_loop(controller: str = "ndobc", perturbations=None, *,
         raise ValueError(f"unknown controller {controller!r}; valid: "
                          f"{', '.join(CONTROLLERS)}")
     compensation = CONTROLLERS[controller]
-    blocks = [plant_system(perturbations),
-              controller_system(compensation, gains)]
+    blocks = [plant_system(perturbations, backend=backend),
+              controller_system(compensation, gains, backend=backend)]
     outputs = list(STATE_NAMES + INPUT_NAMES)
     if compensation != "none":
-        blocks.insert(1, observer_system(ndo_lambda, ndo_L))
+        blocks.insert(1, observer_system(ndo_lambda, ndo_L, backend=backend))
         outputs += list(NDO_STATES)    # w_hat1..6, xbar_hat_*, w_dot_hat*
-    return ct.interconnect(
+    loop = ct.interconnect(
         blocks, inputs=list(LOOP_INPUTS), outputs=outputs,
         name=name or f"ahv_{controller}")
+    return scheduled(loop) if schedule else loop
 
 
 def loop_with_estimate_input(compensation: str = "full", perturbations=None,
                              *, gains: Gains | None = None,
-                             name: str = "ahv_open_estimate"
+                             name: str = "ahv_open_estimate",
+                             backend: str | None = None
                              ) -> ct.InterconnectedSystem:
     """Plant and a compensating controller with ``w_hat`` as an input.
 
@@ -109,8 +121,8 @@ def loop_with_estimate_input(compensation: str = "full", perturbations=None,
     if compensation == "none":
         raise ValueError("a loop with a w_hat input needs compensation "
                          "'full' or 'naive'")
-    blocks = [plant_system(perturbations),
-              controller_system(compensation, gains)]
-    return ct.interconnect(
+    blocks = [plant_system(perturbations, backend=backend),
+              controller_system(compensation, gains, backend=backend)]
+    return scheduled(ct.interconnect(
         blocks, inputs=list(LOOP_INPUTS + W_HAT),
-        outputs=list(STATE_NAMES + INPUT_NAMES), name=name)
+        outputs=list(STATE_NAMES + INPUT_NAMES), name=name))

@@ -43,7 +43,7 @@ from math import copysign, isfinite, sqrt
 import control as ct
 import numpy as np
 
-from .codegen import compiled
+from .codegen import compiled, resolve_backend
 from .constants import (
     INPUT_NAMES, NDO_L, NDO_LAMBDA, STATE_NAMES, THRUST_SWITCH_BETA, XBAR_NAMES,
 )
@@ -104,8 +104,24 @@ def _ndo_rhs(t, s, u, params):
     return out
 
 
-def observer_system(ndo_lambda=NDO_LAMBDA, ndo_L=NDO_L, name: str = "ndo"
-                    ) -> ct.NonlinearIOSystem:
+def _ndo_rhs_numba():
+    """Update function on the numba kernel (same arithmetic as _ndo_rhs)."""
+    kernel = compiled().module.ndo_rhs_k
+    c_low, c_high = (np.array(c) for c in _NOMINAL)
+    last = [None, None]
+
+    def ndo_rhs_fast(t, s, u, params):
+        if params is not last[0]:
+            gains = _gains(tuple(params.get("ndo_lambda", NDO_LAMBDA)),
+                           tuple(params.get("ndo_L", NDO_L)))
+            last[:] = [params, tuple(np.array(k) for k in gains)]
+        k0, k1, k2 = last[1]
+        return kernel(s, u, k0, k1, k2, c_low, c_high)
+    return ndo_rhs_fast
+
+
+def observer_system(ndo_lambda=NDO_LAMBDA, ndo_L=NDO_L, name: str = "ndo",
+                    backend: str | None = None) -> ct.NonlinearIOSystem:
     """Create the finite-time NDO block of eq. (15).
 
     Parameters
@@ -117,6 +133,8 @@ def observer_system(ndo_lambda=NDO_LAMBDA, ndo_L=NDO_L, name: str = "ndo"
         beta_dot) > 0.
     name : str
         System name.
+    backend : {'numba', 'python'}, optional
+        Implementation of the right side (default: numba if installed).
 
     Returns
     -------
@@ -126,7 +144,9 @@ def observer_system(ndo_lambda=NDO_LAMBDA, ndo_L=NDO_L, name: str = "ndo"
     params = {"ndo_lambda": tuple(map(float, ndo_lambda)),
               "ndo_L": tuple(map(float, ndo_L))}
     _gains(params["ndo_lambda"], params["ndo_L"])       # validate now
-    return ct.nlsys(_ndo_rhs, None, name=name, states=list(NDO_STATES),
+    updfcn = (_ndo_rhs_numba() if resolve_backend(backend) == "numba"
+              else _ndo_rhs)
+    return ct.nlsys(updfcn, None, name=name, states=list(NDO_STATES),
                     inputs=list(STATE_NAMES + INPUT_NAMES),
                     outputs=list(NDO_STATES), params=params)
 

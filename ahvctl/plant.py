@@ -24,8 +24,9 @@ from __future__ import annotations
 from functools import lru_cache
 
 import control as ct
+import numpy as np
 
-from .codegen import compiled
+from .codegen import compiled, resolve_backend
 from .constants import (
     DISTURBANCE_NAMES,
     INPUT_NAMES,
@@ -82,7 +83,22 @@ def plant_rhs(t, x, u, params):
 _RHS = compiled().rhs
 
 
-def plant_system(perturbations=None, name: str = "plant") -> ct.NonlinearIOSystem:
+def _plant_rhs_numba():
+    """Update function on the numba kernel (same arithmetic as plant_rhs)."""
+    kernel = compiled().module.plant_rhs_k
+    last = [None, None]     # (params dict, constant arrays): one lookup per run
+
+    def plant_rhs_fast(t, x, u, params):
+        if params is not last[0]:
+            low, high = _constants(_deltas(params))
+            last[:] = [params, (np.array(low), np.array(high))]
+        c_low, c_high = last[1]
+        return kernel(x, u, c_low, c_high)
+    return plant_rhs_fast
+
+
+def plant_system(perturbations=None, name: str = "plant",
+                 backend: str | None = None) -> ct.NonlinearIOSystem:
     """Create the plant block.
 
     Parameters
@@ -95,6 +111,9 @@ def plant_system(perturbations=None, name: str = "plant") -> ct.NonlinearIOSyste
         that make a physical parameter non-positive, a ``ValueError``.
     name : str
         System name.
+    backend : {'numba', 'python'}, optional
+        Implementation of the right side (default: numba if installed,
+        see :func:`ahvctl.codegen.resolve_backend`).
 
     Returns
     -------
@@ -111,7 +130,9 @@ def plant_system(perturbations=None, name: str = "plant") -> ct.NonlinearIOSyste
     """
     deltas = validate_perturbations(perturbations, warn=False)
     _constants(tuple(deltas.values()))      # full check, warns once
+    updfcn = (_plant_rhs_numba() if resolve_backend(backend) == "numba"
+              else plant_rhs)
     return ct.nlsys(
-        plant_rhs, None, name=name, states=list(STATE_NAMES),
+        updfcn, None, name=name, states=list(STATE_NAMES),
         inputs=list(PLANT_INPUTS), outputs=list(STATE_NAMES),
         params=dict(deltas))
