@@ -26,11 +26,7 @@ from .constants import (
     PERTURBATION_NAMES, STATE_NAMES,
 )
 from .controllers import Gains, HurwitzError, check_gains, controller_system
-from .errors import EnvelopeError, SimulationError
-from .lie import (
-    SingularDecouplingError, classify_disturbance, disturbance_relative_degree,
-    input_relative_degree, lie_derivative,
-)
+from .errors import EnvelopeError, SimulationError, SingularDecouplingError
 from .linear import (
     closed_loop_linearization, controllability_rank, dc_gains, eigenvalue_table,
     eq23_residuals, linearize_scaled, name_modes, open_loop_linearization,
@@ -45,6 +41,17 @@ from .solvers import RK4
 from .trim import Trim, TrimError, trim
 
 __version__ = "0.1.0"
+
+# The relative-degree tools need sympy, which runs do not: import on use.
+_LAZY = {"classify_disturbance", "disturbance_relative_degree",
+         "input_relative_degree", "lie_derivative"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        from . import lie
+        return getattr(lie, name)
+    raise AttributeError(f"module 'ahvctl' has no attribute {name!r}")
 
 __all__ = [
     # constants and model

@@ -53,8 +53,7 @@ from .codegen import LIE_LAYOUT, compiled, resolve_backend
 from .constants import (
     ENVELOPE, GAINS_H, GAINS_V, INPUT_NAMES, STATE_NAMES, THRUST_SWITCH_BETA,
 )
-from .errors import EnvelopeError
-from .lie import SingularDecouplingError
+from .errors import EnvelopeError, SingularDecouplingError
 from .model import constants_vector
 from .observer import W_HAT
 

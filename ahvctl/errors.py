@@ -1,13 +1,12 @@
-"""Exceptions of ahvctl that are not plain ``ValueError`` s.
+"""Exceptions of ahvctl.
 
-``SingularDecouplingError`` (a ``ValueError``) lives in :mod:`ahvctl.lie`,
-``HurwitzError`` in :mod:`ahvctl.controllers`, ``TrimError`` in
-:mod:`ahvctl.trim`.
+``HurwitzError`` lives in :mod:`ahvctl.controllers`, ``TrimError`` in
+:mod:`ahvctl.trim` (both ``ValueError`` s).
 """
 
 from __future__ import annotations
 
-__all__ = ["SimulationError", "EnvelopeError"]
+__all__ = ["SimulationError", "EnvelopeError", "SingularDecouplingError"]
 
 
 class SimulationError(RuntimeError):
@@ -16,3 +15,7 @@ class SimulationError(RuntimeError):
 
 class EnvelopeError(SimulationError):
     """The state left the region where the model's curve fits are used."""
+
+
+class SingularDecouplingError(ValueError):
+    """The decoupling matrix is singular (or not finite) at the given point."""

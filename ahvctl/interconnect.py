@@ -74,8 +74,9 @@ class ScheduledInterconnect(ct.InterconnectedSystem):
                                self.syslist[k].noutputs)
                               for k in range(nsys) if from_state[k]]
         self._static_steps = [(self.syslist[k], state_at[k], output_at[k],
-                               full_map[input_at[k]]) for k in order]
-        self._dynamic_steps = [(sys, state_at[k], input_at[k])
+                               *_gather(full_map[input_at[k]]))
+                              for k in order]
+        self._dynamic_steps = [(sys, state_at[k], *_gather(full_map[input_at[k]]))
                                for k, sys in enumerate(self.syslist)
                                if sys.nstates > 0]
         self._full_map = full_map
@@ -87,17 +88,20 @@ class ScheduledInterconnect(ct.InterconnectedSystem):
         y[self._noutputs_total:] = u
         for xs, ys, n in self._copy_outputs:
             y[ys] = x[xs][:n]
-        for sys, xs, ys, M in self._static_steps:
-            y[ys] = sys._out(t, x[xs], M @ y)
+        # sys.outfcn(...) is what sys._out(...) evaluates, minus a wrapper
+        for sys, xs, ys, select, idx in self._static_steps:
+            y[ys] = sys.outfcn(t, x[xs], y[idx] if select else idx @ y,
+                               sys._current_params)
         return y
 
     def _rhs(self, t, x, u):
-        x = np.asarray(x, dtype=float).reshape(-1)
-        y = self._signals(t, x, np.asarray(u, dtype=float).reshape(-1))
-        ulist = self._full_map @ y          # every block's inputs
+        if type(x) is not np.ndarray:
+            x = np.asarray(x, dtype=float).reshape(-1)
+        y = self._signals(t, x, u)
         xdot = np.empty(self.nstates)
-        for sys, xs, us in self._dynamic_steps:
-            xdot[xs] = sys._rhs(t, x[xs], ulist[us])
+        for sys, xs, select, idx in self._dynamic_steps:
+            xdot[xs] = sys.updfcn(t, x[xs], y[idx] if select else idx @ y,
+                                  sys._current_params)
         return xdot
 
     def _out(self, t, x, u):
@@ -107,6 +111,19 @@ class ScheduledInterconnect(ct.InterconnectedSystem):
         # python-control's output map reads [block outputs, block inputs]
         return self.output_map @ np.concatenate(
             [y[:self._noutputs_total], ulist])
+
+
+def _gather(rows: np.ndarray) -> tuple[bool, np.ndarray]:
+    """How to form a block's inputs from the signal vector.
+
+    ``(True, index)`` when every row selects one signal with gain 1 (plain
+    wiring: ``y[index]`` gives the same values as ``rows @ y``), else
+    ``(False, rows)`` for the matrix product.
+    """
+    nonzero = rows != 0
+    if np.all(nonzero.sum(axis=1) == 1) and np.all(rows[nonzero] == 1):
+        return True, np.argmax(nonzero, axis=1)
+    return False, rows
 
 
 def scheduled(sys: ct.InterconnectedSystem) -> ScheduledInterconnect:

@@ -34,6 +34,8 @@ from typing import Any
 import numpy as np
 import sympy
 
+from .errors import SingularDecouplingError
+
 __all__ = [
     "DisturbanceClass",
     "InputRelativeDegree",
@@ -50,8 +52,7 @@ __all__ = [
 _REL_DET_TOL = 1e-12
 
 
-class SingularDecouplingError(ValueError):
-    """The decoupling matrix is singular (or not finite) at the given point."""
+# SingularDecouplingError lives in ahvctl.errors (no sympy needed to raise it)
 
 
 @dataclass(frozen=True)

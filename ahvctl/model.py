@@ -22,7 +22,7 @@ perturbations of [SPEC] §1 map nominal constants to perturbed ones
 is represented as ``C_T = cT_slope * beta + cT_offset`` with the branch
 coefficients part of ``c``: the branch is chosen from beta at run time, so
 everything built on the model (A, B, Gamma, the observer's model) follows the
-branch that beta is on.  :data:`C_T_PIECEWISE` is the closed form, for
+branch that beta is on.  :func:`c_t_piecewise` is the closed form, for
 documentation and tests.
 
 Structure ([SPEC] §2, paper eqs. 11-12)::
@@ -38,10 +38,12 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import sympy as sp
+
+if TYPE_CHECKING:
+    import sympy as sp
 
 from .constants import (
     DISTURBANCE_NAMES,
@@ -57,7 +59,7 @@ from .constants import (
 __all__ = [
     "CONSTANT_NAMES",
     "C_MA_NOMINAL",
-    "C_T_PIECEWISE",
+    "c_t_piecewise",
     "P_MATRIX",
     "AHVModel",
     "constants_vector",
@@ -304,6 +306,8 @@ class AHVModel:
 @cache
 def symbolic_model() -> AHVModel:
     """Build (once) the sympy form of :func:`equations_of_motion`."""
+    import sympy as sp      # imported here: runs need no sympy at all
+
     x = sp.symbols(STATE_NAMES, real=True)
     u = sp.symbols(INPUT_NAMES, real=True)
     d = sp.symbols(DISTURBANCE_NAMES, real=True)
@@ -322,12 +326,12 @@ def symbolic_model() -> AHVModel:
     return AHVModel(x=x, u=u, d=d, c=c, F=F, f=f, g=g, p=p, h=h)
 
 
-def _c_t_piecewise():
+def c_t_piecewise():
+    """The thrust coefficient C_T(beta) in closed form ([SPEC] §1), sympy."""
+    import sympy as sp
+
     beta = sp.Symbol("beta", real=True)
     (s_lo, o_lo), (s_hi, o_hi) = THRUST_BRANCHES["low"], THRUST_BRANCHES["high"]
     return sp.Piecewise((s_lo * beta + o_lo, beta < THRUST_SWITCH_BETA),
                         (s_hi * beta + o_hi, True))
 
-
-#: The thrust coefficient C_T(beta) in closed form ([SPEC] §1).
-C_T_PIECEWISE = _c_t_piecewise()

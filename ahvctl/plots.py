@@ -67,7 +67,9 @@ def paper_figure(runs: dict, command=None, title: str = "", fig=None):
         ax.set_xlabel("time [s]")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
+    # fixed margins: tight_layout costs more than the drawing itself
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.05, top=0.95,
+                        hspace=0.12, wspace=0.22)
     return fig
 
 
@@ -99,7 +101,8 @@ def observer_figure(resp, w_true: np.ndarray, title: str = "", fig=None):
         ax.set_xlabel("time [s]")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.07, top=0.93,
+                        hspace=0.12, wspace=0.22)
     return fig
 
 

@@ -45,8 +45,15 @@ def _job(scenario: str, controller: str, t_final, dt):
     return resp, time.perf_counter() - t0
 
 
+def _warm_up(pairs, dt) -> None:
+    """Load the compiled kernels in this process before it forks workers."""
+    for controller in sorted({c for _, c in pairs}):
+        run_scenario("nominal", controller, t_final=2 * dt, dt=dt)
+
+
 def run_many(pairs, *, t_final=None, dt=DEFAULT_DT, jobs: int | None = None,
-             progress: Callable[[str], None] | None = None) -> dict:
+             progress: Callable[[str], None] | None = None,
+             on_result: Callable | None = None) -> dict:
     """Run (scenario, controller) pairs, in parallel over local processes.
 
     Parameters
@@ -59,6 +66,9 @@ def run_many(pairs, *, t_final=None, dt=DEFAULT_DT, jobs: int | None = None,
         Worker processes (default: the number of cores; 1 runs in-process).
     progress : callable, optional
         Called with a one-line message as each run finishes.
+    on_result : callable, optional
+        Called as ``on_result(pair, response)`` in this process as each run
+        finishes (e.g. to draw figures while the other runs go on).
 
     Returns
     -------
@@ -74,12 +84,15 @@ def run_many(pairs, *, t_final=None, dt=DEFAULT_DT, jobs: int | None = None,
         if progress:
             progress(f"[{len(done)}/{len(pairs)}] {pair[0]:12s} "
                      f"{pair[1]:9s} {wall:6.1f} s")
+        if on_result:
+            on_result(pair, done[pair])
 
     if jobs == 1:
         for pair in pairs:
             done[pair], wall = _job(*pair, t_final, dt)
             report(pair, wall)
     else:
+        _warm_up(pairs, dt)
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             futures = {pool.submit(_job, *pair, t_final, dt): pair
                        for pair in pairs}
@@ -244,24 +257,33 @@ def reproduce(out_dir: str | os.PathLike, *, t_final: float | None = None,
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     pairs = [(s, c) for s in PAPER_STUDIES for c in PAPER_CONTROLLERS]
-    runs = run_many(pairs, t_final=t_final, dt=dt, jobs=jobs,
-                    progress=progress)
-    metrics = []
-    for name in PAPER_STUDIES:
+    runs: dict = {}
+
+    def draw(name):
         sc = SCENARIOS[name]
         by_ctrl = {c: runs[name, c] for c in PAPER_CONTROLLERS}
         fig = paper_figure(by_ctrl, sc.command, sc.title)
         fig.savefig(out / f"{sc.figure}.png", dpi=dpi)
         plt.close(fig)
-        metrics += [run_metrics(r, sc.command, scenario=name, controller=c)
-                    for c, r in by_ctrl.items()]
-    sc = SCENARIOS["disturbance"]
-    resp = runs["disturbance", "ndobc"]
-    w = true_lumped_disturbance(resp, sc.perturbations, sc.disturbance)
-    fig = observer_figure(resp, w, "NDO estimates in the disturbance study "
-                          "(Fig. 2 run): w_i (grey) and w_hat_i (blue)")
-    fig.savefig(out / "fig2_observer.png", dpi=dpi)
-    plt.close(fig)
+        if name == "disturbance":
+            resp = runs["disturbance", "ndobc"]
+            w = true_lumped_disturbance(resp, sc.perturbations, sc.disturbance)
+            fig = observer_figure(
+                resp, w, "NDO estimates in the disturbance study (Fig. 2 "
+                "run): w_i (grey) and w_hat_i (blue)")
+            fig.savefig(out / "fig2_observer.png", dpi=dpi)
+            plt.close(fig)
+
+    def on_result(pair, resp):      # draw a study's figure once it is done
+        runs[pair] = resp
+        if all((pair[0], c) in runs for c in PAPER_CONTROLLERS):
+            draw(pair[0])
+
+    run_many(pairs, t_final=t_final, dt=dt, jobs=jobs, progress=progress,
+             on_result=on_result)
+    metrics = [run_metrics(runs[name, c], SCENARIOS[name].command,
+                           scenario=name, controller=c)
+               for name, c in pairs]
     write_metrics(metrics, out)
     (out / "claims.md").write_text(_claims_markdown(claims_table(runs)))
     return metrics

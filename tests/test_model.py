@@ -24,7 +24,7 @@ def test_thrust_branches_continuous_and_match_piecewise():
     for b in (0.2, 0.999, 1.0, 1.7):
         branch = model.thrust_branch(b)
         s, o = THRUST_BRANCHES[branch]
-        assert float(model.C_T_PIECEWISE.subs(beta, b)) == pytest.approx(s * b + o)
+        assert float(model.c_t_piecewise().subs(beta, b)) == pytest.approx(s * b + o)
     # the slope drops 7.7x across the switch (SPEC §1)
     assert s0 / s1 == pytest.approx(7.67, abs=0.01)
 

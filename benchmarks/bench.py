@@ -1,0 +1,274 @@
+"""bench.py - timing and accuracy of ahvctl's simulation path.
+
+For each paper run (scenario x controller) this prints the median wall time
+of a 150 s run at dt = 0.01 s, the number of right-hand-side and output
+evaluations, the cost of one evaluation of each block and of the
+interconnect itself, and the ratio to a *fused* single-block version of the
+same loop (one ``ct.nlsys`` calling the same compiled kernels, no
+interconnect): the price of keeping plant, observer and controller as
+separate blocks.  It then compares the default step with dt = 0.001 s, the
+plain-Python reference implementation with the default one, and times
+``ahvctl reproduce``.
+
+Run:  python benchmarks/bench.py [--repeat N] [--quick] [--no-reproduce]
+
+Timings vary between runs on a shared machine; medians of --repeat runs are
+reported, and ratios are the numbers to compare across machines.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+
+import control as ct
+import numpy as np
+
+from ahvctl.codegen import compiled
+from ahvctl.controllers import Gains, _law_coefficients
+from ahvctl.loop import closed_loop
+from ahvctl.model import constants_vector
+from ahvctl.observer import _gains, remark3_initial_state
+from ahvctl.scenarios import SCENARIOS, run_scenario
+from ahvctl.simulate import sample_signal, simulate, time_grid
+from ahvctl.solvers import RK4
+from ahvctl.trim import trim
+
+RUNS = [(s, c) for s in ("disturbance", "case1", "case2")
+        for c in ("ndobc", "baseline")]
+
+
+def median_time(fn, repeat):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out
+
+
+# --------------------------------------------------------------------------
+# The fused single-block loop: same kernels, no interconnect
+# --------------------------------------------------------------------------
+def fused_loop(controller: str, perturbations) -> ct.NonlinearIOSystem:
+    """Plant + observer + controller as one ct.nlsys on the same kernels."""
+    mod = compiled().module
+    from ahvctl.plant import _constants, _deltas
+    from ahvctl.model import perturbation_dict
+    low, high = _constants(_deltas(perturbation_dict(perturbations)))
+    pl, ph = np.array(low), np.array(high)
+    nl, nh = constants_vector(None, "low"), constants_vector(None, "high")
+    from ahvctl.constants import ENVELOPE, NDO_L, NDO_LAMBDA
+    env = np.array(ENVELOPE["V"] + ENVELOPE["h"] + ENVELOPE["alpha"])
+    comp = "full" if controller == "ndobc" else "none"
+    gvals = tuple(Gains().as_params().values())
+    _, weights = _law_coefficients(gvals, comp)
+    g, W = np.array(gvals), np.array(weights, dtype=float).reshape(-1, 3)
+    k0, k1, k2 = (np.array(k) for k in _gains(NDO_LAMBDA, NDO_L))
+    zero6 = np.zeros(6)
+    observer = controller == "ndobc"
+
+    def law(X, U):
+        x = X[:7]
+        res = mod.control_law_k(x, U[:2], X[7:13] if observer else zero6, g,
+                                W, nl, nh, env, 1e-10)
+        if res[2] != 0:
+            raise RuntimeError("fused loop: envelope or singular A(x)")
+        return res[:2]
+
+    def rhs(t, X, U, params):
+        u = law(X, U)
+        xp = mod.plant_rhs_k(X[:7], np.concatenate([u, U[2:]]), pl, ph)
+        if not observer:
+            return xp
+        xo = mod.ndo_rhs_k(X[7:], np.concatenate([X[:7], u]), k0, k1, k2,
+                           nl, nh)
+        return np.concatenate([xp, xo])
+
+    def out(t, X, U, params):
+        return np.concatenate([X[:7], law(X, U)])
+
+    return ct.nlsys(rhs, out, states=25 if observer else 7, inputs=8,
+                    outputs=9, name="fused")
+
+
+def run_fused(scenario, controller, dt=0.01, t_final=None):
+    sc = SCENARIOS[scenario]
+    T = time_grid(t_final or sc.t_final, dt)
+    U = np.vstack([sample_signal(sc.command, T, 2, "command"),
+                   sample_signal(sc.disturbance, T, 6, "disturbance")])
+    x0 = trim().x
+    X0 = np.concatenate([x0, remark3_initial_state(x0)]) \
+        if controller == "ndobc" else x0
+    return ct.input_output_response(
+        fused_loop(controller, sc.perturbations), T, U, X0,
+        solve_ivp_method=RK4, solve_ivp_kwargs={"dt": dt})
+
+
+# --------------------------------------------------------------------------
+# Per-evaluation costs
+# --------------------------------------------------------------------------
+def per_call_costs(loop, resp, n=3000):
+    """Microsecond cost of one evaluation of each block and of the loop."""
+    loop._update_params({})
+    X = np.asarray(resp.states)
+    U = np.asarray(resp.inputs)
+    pick = np.linspace(0, X.shape[1] - 1, 100).astype(int)
+    pts = [(X[:, k].copy(), U[:, k].copy()) for k in pick]
+    out = {}
+
+    def cycle(fn):
+        t0 = time.perf_counter()
+        for i in range(n):
+            fn(*pts[i % len(pts)])
+        return (time.perf_counter() - t0) / n * 1e6
+
+    out["loop._rhs"] = cycle(lambda x, u: loop._rhs(0.0, x, u))
+    out["loop._out"] = cycle(lambda x, u: loop._out(0.0, x, u))
+    # block inputs as the schedule forms them, then each block alone
+    blocks = {}
+    for x, u in pts:
+        y = loop._signals(0.0, x, u)
+        for blk, xs, sel, idx in loop._dynamic_steps:
+            blocks.setdefault(blk.name, []).append(
+                ("rhs", blk, x[xs], y[idx] if sel else idx @ y))
+        for blk, xs, _ys, sel, idx in loop._static_steps:
+            blocks.setdefault(blk.name, []).append(
+                ("out", blk, x[xs], y[idx] if sel else idx @ y))
+    for name, calls in blocks.items():
+        t0 = time.perf_counter()
+        for i in range(n):
+            kind, blk, xi, ui = calls[i % len(calls)]
+            if kind == "rhs":
+                blk.updfcn(0.0, xi, ui, blk._current_params)
+            else:
+                ui = ui.copy()          # defeat the per-call result cache
+                blk.outfcn(0.0, xi, ui, blk._current_params)
+        out[name] = (time.perf_counter() - t0) / n * 1e6
+    out["interconnect"] = out["loop._rhs"] - sum(
+        out[k] for k in blocks)
+    return out
+
+
+def count_evaluations(loop, scenario):
+    counts = {"rhs": 0, "out": 0}
+    rhs, outf = loop._rhs, loop._out
+
+    def crhs(t, x, u):
+        counts["rhs"] += 1
+        return rhs(t, x, u)
+
+    def cout(t, x, u):
+        counts["out"] += 1
+        return outf(t, x, u)
+    loop._rhs, loop._out = crhs, cout
+    try:
+        sc = SCENARIOS[scenario]
+        simulate(loop=loop, t_final=sc.t_final, command=sc.command,
+                 disturbance=sc.disturbance)
+    finally:
+        del loop._rhs, loop._out
+    return counts
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--quick", action="store_true",
+                    help="one scenario only, no dt = 0.001 s comparison")
+    ap.add_argument("--no-reproduce", action="store_true")
+    args = ap.parse_args()
+
+    print(f"machine: {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} cores, Python {platform.python_version()}, "
+          f"control {ct.__version__}, numpy {np.__version__}, backend "
+          f"{'numba' if compiled().module.HAVE_NUMBA else 'python'}")
+    t0 = time.perf_counter()
+    run_scenario("nominal", "ndobc", t_final=0.02)       # load kernels
+    run_scenario("nominal", "baseline", t_final=0.02)
+    for c in ("ndobc", "baseline"):      # compile the fused loop's calls
+        run_fused("nominal", c, t_final=0.02)
+    print(f"first use (generated code and compiled kernels, from the disk "
+          f"cache if present): "
+          f"{time.perf_counter() - t0:.2f} s\n")
+
+    runs = RUNS[:2] if args.quick else RUNS
+    print(f"{'run':24s} {'wall [s]':>9s} {'fused [s]':>9s} {'ratio':>6s} "
+          f"{'rhs evals':>9s} {'out evals':>9s} {'loop rhs':>9s} "
+          f"{'plant':>6s} {'ndo':>6s} {'ctrl':>6s} {'intercon':>8s} "
+          f"{'rest':>6s}")
+    print(f"{'':24s} {'':>9s} {'':>9s} {'':>6s} {'':>9s} {'':>9s} "
+          f"{'[us]':>9s} {'[us]':>6s} {'[us]':>6s} {'[us]':>6s} {'[us]':>8s} "
+          f"{'[s]':>6s}")
+    for scenario, controller in runs:
+        sc = SCENARIOS[scenario]
+        loop = closed_loop(controller, sc.perturbations)
+        wall, resp = median_time(lambda loop=loop, sc=sc: simulate(
+            loop=loop, t_final=sc.t_final, command=sc.command,
+            disturbance=sc.disturbance), args.repeat)
+        fused, fresp = median_time(
+            lambda s=scenario, c=controller: run_fused(s, c), args.repeat)
+        diff = np.abs(np.asarray(fresp.outputs) - np.asarray(resp.outputs[:9])
+                      ).max()
+        assert diff == 0.0, f"fused loop differs by {diff}"
+        counts = count_evaluations(loop, scenario)
+        cost = per_call_costs(loop, resp)
+        rest = wall - (counts["rhs"] * cost["loop._rhs"]
+                       + counts["out"] * cost["loop._out"]) * 1e-6
+        print(f"{scenario + ' / ' + controller:24s} {wall:9.2f} {fused:9.2f} "
+              f"{wall / fused:6.2f} {counts['rhs']:9d} {counts['out']:9d} "
+              f"{cost['loop._rhs']:9.2f} {cost.get('plant', 0):6.2f} "
+              f"{cost.get('ndo', 0):6.2f} {cost.get('controller', 0):6.2f} "
+              f"{cost['interconnect']:8.2f} {rest:6.2f}")
+    print("\n'rest': python-control's input interpolation, solve_ivp and the "
+          "RK4 steps (wall - evaluations x their cost).")
+
+    # plain-Python reference (pre-optimisation) vs default
+    sc = SCENARIOS["disturbance"]
+    ref = closed_loop("ndobc", backend="python", schedule=False)
+    wall_ref, rref = median_time(lambda: simulate(
+        loop=ref, t_final=sc.t_final, disturbance=sc.disturbance), 1)
+    wall_new, rnew = median_time(lambda: simulate(
+        t_final=sc.t_final, disturbance=sc.disturbance), args.repeat)
+    d = np.abs(np.asarray(rnew.outputs) - np.asarray(rref.outputs)).max()
+    print(f"\ndisturbance / ndobc: plain-Python reference with python-"
+          f"control's iterating interconnect {wall_ref:.2f} s, default "
+          f"{wall_new:.2f} s: {wall_ref / wall_new:.1f}x faster; largest "
+          f"difference of any output {d:.3g}")
+
+    if not args.quick:
+        print("\naccuracy of dt = 0.01 s against dt = 0.001 s (150 s runs):")
+        names = ("V", "gamma", "h", "alpha", "q", "beta", "beta_dot")
+        units = ("ft/s", "rad", "ft", "rad", "rad/s", "-", "1/s")
+        for scenario in ("disturbance", "case2"):
+            a = run_scenario(scenario, "ndobc", dt=0.01)
+            b = run_scenario(scenario, "ndobc", dt=0.001)
+            dev = np.abs(np.asarray(a.outputs[:7])
+                         - np.asarray(b.outputs[:7])[:, ::10]).max(axis=1)
+            print(f"  {scenario:12s} " + ", ".join(
+                f"{n} {v:.2g} {u}" for n, v, u in zip(names, dev, units)))
+
+    if not args.no_reproduce:
+        times = []
+        for _ in range(args.repeat):
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.perf_counter()
+                subprocess.run([sys.executable, "-m", "ahvctl.cli",
+                                "reproduce", "--out", tmp], check=True,
+                               capture_output=True)
+                times.append(time.perf_counter() - t0)
+        print(f"\nahvctl reproduce (whole command, 6 runs + figures): median "
+              f"{statistics.median(times):.1f} s of {len(times)} "
+              f"({', '.join(f'{t:.1f}' for t in times)})")
+
+
+
+if __name__ == "__main__":
+    main()
