@@ -7,6 +7,9 @@
     ahvctl reproduce --out DIR [--t-final S] [--dt S] [--jobs J]
     ahvctl simulate --scenario NAME --controller {ndobc,baseline,naive}
                     [--t-final S] [--dt S] [--out FILE.csv] [--plot FILE.png]
+    ahvctl sweep [--corners] [--samples N] [--seed S] [--scenario NAME]
+                 [--controllers LIST] [--t-final S] [--jobs J]
+                 [--scheduler ADDRESS] --out DIR
 
 Bad arguments exit with status 2 and a one-line message on stderr.
 """
@@ -16,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 import warnings
@@ -57,6 +61,18 @@ def _positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be at least 1: {text!r}")
     return value
+
+
+def _controller_list(text: str) -> list[str]:
+    from .loop import CONTROLLERS
+
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    bad = [n for n in names if n not in CONTROLLERS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(
+            f"unknown controller(s) {', '.join(bad) or '(none)'}; valid: "
+            f"{', '.join(CONTROLLERS)}")
+    return names
 
 
 def _add_run_options(p: argparse.ArgumentParser, default_t: str) -> None:
@@ -108,6 +124,28 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run_options(p, "the scenario's, 150")
     p.add_argument("--out", metavar="FILE.csv", help="write the run as CSV")
     p.add_argument("--plot", metavar="FILE.png", help="write a figure")
+
+    p = sub.add_parser("sweep", help="robustness over the uncertainty box: "
+                                     "corners and/or space-filling samples")
+    p.add_argument("--corners", action="store_true",
+                   help="all 2^7 = 128 corners of |Delta| <= 0.25")
+    p.add_argument("--samples", type=_positive_int, default=0, metavar="N",
+                   help="N Latin-hypercube samples of the box")
+    p.add_argument("--seed", type=int, default=0, metavar="S")
+    p.add_argument("--scenario", default="nominal",
+                   choices=["nominal", "disturbance"],
+                   help="commands only, or with the Fig. 2 disturbances")
+    p.add_argument("--controllers", default="ndobc,baseline,naive",
+                   type=_controller_list, metavar="LIST",
+                   help="comma-separated (default ndobc,baseline,naive)")
+    p.add_argument("--t-final", type=_positive_float, default=100.0,
+                   metavar="S", help="horizon [s] (default 100)")
+    p.add_argument("--dt", type=_positive_float, default=0.01, metavar="S")
+    p.add_argument("--jobs", type=_positive_int, default=None, metavar="J",
+                   help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on this Dask distributed scheduler instead")
+    p.add_argument("--out", required=True, metavar="DIR")
     return parser
 
 
@@ -219,8 +257,50 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    from pathlib import Path
+
+    from .simulate import time_grid
+    from .sweep import (
+        box_corners, box_samples, run_sweep, summary_table, sweep_figures,
+        text_progress, write_sweep_csv)
+
+    if not args.corners and not args.samples:
+        raise ValueError("nothing to run: give --corners and/or --samples N")
+    time_grid(args.t_final, args.dt)
+    parts = ([box_corners()] if args.corners else []) + (
+        [box_samples(args.samples, args.seed)] if args.samples else [])
+    deltas = np.vstack(parts)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    n = len(deltas) * len(args.controllers)
+    where = args.scheduler or f"{args.jobs or os.cpu_count()} local processes"
+    print(f"ahvctl sweep: {len(deltas)} samples x {len(args.controllers)} "
+          f"controllers = {n} runs of {args.t_final:g} s ({args.scenario}) "
+          f"on {where}", flush=True)
+    t0 = time.perf_counter()
+    result = run_sweep(deltas, args.controllers, scenario=args.scenario,
+                       t_final=args.t_final, dt=args.dt, jobs=args.jobs,
+                       scheduler=args.scheduler, progress=text_progress())
+    wall = time.perf_counter() - t0
+    write_sweep_csv(result, out / "sweep.csv")
+    figs = sweep_figures(result, out)
+    print(f"{'controller':10s} {'runs':>5s} {'failed':>6s} "
+          f"{'worst |eV|':>11s} {'median |eV|':>11s} {'worst |eh|':>11s} "
+          f"{'median |eh|':>11s}  worst sample")
+    for r in summary_table(result):
+        print(f"{r['controller']:10s} {r['runs']:5d} {r['failures']:6d} "
+              f"{r['worst_V']:11.4g} {r['median_V']:11.4g} "
+              f"{r['worst_h']:11.4g} {r['median_h']:11.4g}  "
+              f"{r['worst_sample']}")
+    print(f"wrote sweep.csv {' '.join(figs)} to {out}; sweep took "
+          f"{wall:.1f} s")
+    return 0
+
+
 _COMMANDS = {"trim": _cmd_trim, "linearize": _cmd_linearize,
-             "reproduce": _cmd_reproduce, "simulate": _cmd_simulate}
+             "reproduce": _cmd_reproduce, "simulate": _cmd_simulate,
+             "sweep": _cmd_sweep}
 
 
 def main(argv: list[str] | None = None) -> int:

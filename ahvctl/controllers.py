@@ -214,7 +214,7 @@ def control_law(t: float, x: list, yr: tuple, w_hat: list | None,
             f"state left the model's envelope at t = {t:.4f} s: "
             f"{_state_text(x)} (envelope: V in [{_V_LO:g}, {_V_HI:g}] ft/s, "
             f"h in [{_H_LO:g}, {_H_HI:g}] ft, alpha in [{_A_LO:g}, "
-            f"{_A_HI:g}] rad)")
+            f"{_A_HI:g}] rad)", t=t)
     g, weights = _law_coefficients(gains, compensation)
     T = _LIE(x, _NOMINAL[0] if x[5] < THRUST_SWITCH_BETA else _NOMINAL[1])
     z0, z1, z2, z3, z4, z5, z6, B1, B2, a11, a12, a21, a22 = T[:13]
@@ -234,7 +234,7 @@ def control_law(t: float, x: list, yr: tuple, w_hat: list | None,
         raise SingularDecouplingError(
             f"decoupling matrix A(x) singular at t = {t:.4f} s "
             f"(det = {det:.3g}, A = [[{a11:.4g}, {a12:.4g}], [{a21:.4g}, "
-            f"{a22:.4g}]]); state: {_state_text(x)}")
+            f"{a22:.4g}]]); state: {_state_text(x)}", t=t)
     return ((a22 * r1 - a12 * r2) / det, (a11 * r2 - a21 * r1) / det)
 
 

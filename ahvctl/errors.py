@@ -10,7 +10,14 @@ __all__ = ["SimulationError", "EnvelopeError", "SingularDecouplingError"]
 
 
 class SimulationError(RuntimeError):
-    """A run that diverged or could not be integrated."""
+    """A run that diverged or could not be integrated.
+
+    ``t`` is the time [s] at which it failed, when known.
+    """
+
+    def __init__(self, message: str, t: float | None = None):
+        super().__init__(message)
+        self.t = t
 
 
 class EnvelopeError(SimulationError):
@@ -18,4 +25,11 @@ class EnvelopeError(SimulationError):
 
 
 class SingularDecouplingError(ValueError):
-    """The decoupling matrix is singular (or not finite) at the given point."""
+    """The decoupling matrix is singular (or not finite) at the given point.
+
+    ``t`` is the time [s] of a run at which it happened, when known.
+    """
+
+    def __init__(self, message: str, t: float | None = None):
+        super().__init__(message)
+        self.t = t

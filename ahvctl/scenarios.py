@@ -123,15 +123,18 @@ def run_scenario(scenario: str | Scenario, controller: str = "ndobc", *,
                  **kwargs):
     """Run one scenario with one controller (see :func:`ahvctl.simulate`).
 
+    Keyword arguments go to :func:`ahvctl.simulate`; ``perturbations=``
+    replaces the scenario's own.
+
     Returns
     -------
     control.TimeResponseData
     """
     sc = get_scenario(scenario)
+    kwargs.setdefault("perturbations", sc.perturbations)
     return simulate(controller, t_final=sc.t_final if t_final is None
                     else t_final, dt=dt, command=sc.command,
-                    disturbance=sc.disturbance, perturbations=sc.perturbations,
-                    **kwargs)
+                    disturbance=sc.disturbance, **kwargs)
 
 
 def true_lumped_disturbance(resp, perturbations=None, disturbance=None

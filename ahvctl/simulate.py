@@ -11,6 +11,7 @@ d1..d6``; python-control interpolates them linearly between grid points.
 from __future__ import annotations
 
 import math
+import re
 from typing import Callable
 
 import control as ct
@@ -170,9 +171,11 @@ def simulate(controller: str = "ndobc", *, t_final: float = 150.0,
             solve_ivp_kwargs=kwargs)
     except RuntimeError as exc:
         if "solve_ivp failed" in str(exc):
-            raise SimulationError(
-                f"{loop.name}: {str(exc).replace('solve_ivp failed: ', '')}"
-            ) from None
+            msg = str(exc).replace("solve_ivp failed: ", "")
+            found = re.search(r"from t=([-+0-9.eE]+)", msg)
+            raise SimulationError(f"{loop.name}: {msg}",
+                                  t=float(found.group(1)) if found else None
+                                  ) from None
         raise
     return _with_estimates(resp, loop)
 

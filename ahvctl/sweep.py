@@ -1,0 +1,373 @@
+"""Robustness sweeps over the paper's uncertainty box.
+
+The paper shows two corners of the seven-dimensional box |Delta| <= 0.25
+(all +0.25, all -0.25).  A sweep runs, for every sample of the box and
+every chosen controller, one closed-loop run from the nominal trim with the
+paper's commands (optionally under the Fig. 2 disturbances), and records
+the metrics of :mod:`ahvctl.metrics` and an *outcome*:
+
+``ok``            the run finished;
+``envelope``      the state left the model's envelope (diverging run);
+``singular``      the decoupling matrix A(x) became singular;
+``diverged``      the integration produced a non-finite state;
+``non-finite``    the run finished but a signal is not finite;
+
+with the time of the failure.  A failing run never stops the sweep.
+
+Samples: :func:`box_corners` (all 2^7 = 128 corners) and
+:func:`box_samples` (seeded Latin hypercube or scrambled Sobol points from
+``scipy.stats.qmc``).  Runs are spread over local processes by default, or
+over a Dask cluster (``scheduler='tcp://...'``); results come back in the
+order of the samples, whatever ran them.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+import os
+import sys
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .constants import PAPER_PERTURBATION_BOUND, PERTURBATION_NAMES
+from .errors import EnvelopeError, SimulationError, SingularDecouplingError
+from .metrics import METRIC_FIELDS, run_metrics
+from .scenarios import get_scenario, run_scenario
+from .solvers import DEFAULT_DT
+
+__all__ = ["box_corners", "box_samples", "SweepResult", "run_sweep",
+           "OUTCOMES", "write_sweep_csv", "summary_table", "sweep_figures",
+           "text_progress"]
+
+OUTCOMES = ("ok", "envelope", "singular", "diverged", "non-finite")
+#: Every this many samples of a run are kept for the envelope figure.
+TRACE_STRIDE = 10
+
+
+def box_corners(bound: float = PAPER_PERTURBATION_BOUND) -> np.ndarray:
+    """All 2^7 corners of the box ``|Delta_k| <= bound`` (128 x 7).
+
+    Order: ``itertools.product((-bound, +bound), repeat=7)`` over
+    :data:`~ahvctl.constants.PERTURBATION_NAMES`, so corner 0 is all
+    ``-bound`` (the paper's case II) and corner 127 all ``+bound`` (case I).
+    """
+    return np.array(list(itertools.product((-bound, bound),
+                                           repeat=len(PERTURBATION_NAMES))))
+
+
+def box_samples(n: int, seed: int = 0, method: str = "lhs",
+                bound: float = PAPER_PERTURBATION_BOUND) -> np.ndarray:
+    """``n`` space-filling samples of the box (n x 7), reproducible by seed.
+
+    Parameters
+    ----------
+    n : int
+        Number of samples (>= 1).
+    seed : int
+        Seed of the generator.
+    method : {'lhs', 'sobol'}
+        Latin hypercube or scrambled Sobol (``scipy.stats.qmc``).
+    bound : float
+        Half-width of the box.
+    """
+    from scipy.stats import qmc
+
+    if not (isinstance(n, (int, np.integer)) and n >= 1):
+        raise ValueError(f"number of samples must be a positive integer, "
+                         f"got {n!r}")
+    d = len(PERTURBATION_NAMES)
+    if method == "lhs":
+        sampler = qmc.LatinHypercube(d=d, seed=seed)
+    elif method == "sobol":
+        sampler = qmc.Sobol(d=d, scramble=True, seed=seed)
+    else:
+        raise ValueError(f"unknown sampling method {method!r}; valid: lhs, "
+                         "sobol")
+    return qmc.scale(sampler.random(n), -bound, bound)
+
+
+@dataclass
+class SweepResult:
+    """Results of a sweep, one row per (sample, controller), in order.
+
+    Attributes
+    ----------
+    deltas : ndarray (n_samples, 7)
+        The samples.
+    records : list of dict
+        One per run: ``sample``, the seven deltas, ``controller``,
+        ``outcome``, ``t_fail`` and the metrics (NaN for failed runs).
+    time : ndarray
+        Times of the kept error traces.
+    traces : dict
+        ``{(sample, controller): (e_V, e_h)}`` on ``time`` (ok runs only).
+    """
+
+    deltas: np.ndarray
+    records: list
+    time: np.ndarray
+    traces: dict = field(default_factory=dict)
+    scenario: str = "nominal"
+
+    def controllers(self) -> list[str]:
+        return list(dict.fromkeys(r["controller"] for r in self.records))
+
+
+def _one_run(task):
+    """Run one sample with one controller; never raises for a failed run."""
+    index, deltas, controller, scenario, t_final, dt = task
+    sc = get_scenario(scenario)
+    pert = dict(zip(PERTURBATION_NAMES, map(float, deltas)))
+    record = {"sample": index, **pert, "controller": controller,
+              "outcome": "ok", "t_fail": math.nan, "message": ""}
+    metric_names = [f for f in METRIC_FIELDS
+                    if f not in ("scenario", "controller")]
+    trace = None
+    try:
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")     # outside-the-box warnings
+            resp = run_scenario(sc, controller, t_final=t_final, dt=dt,
+                                perturbations=pert)
+        y = np.asarray(resp.outputs)
+        if not np.all(np.isfinite(y)):
+            k = int(np.argwhere(~np.isfinite(y))[0][1])
+            raise SimulationError("non-finite signal", t=float(resp.time[k]))
+        m = run_metrics(resp, sc.command, scenario=sc.name,
+                        controller=controller)
+        record.update({f: getattr(m, f) for f in metric_names})
+        names = list(resp.output_labels)
+        trace = (y[names.index("V"), ::TRACE_STRIDE] - sc.command[0],
+                 y[names.index("h"), ::TRACE_STRIDE] - sc.command[1])
+    except (EnvelopeError, SingularDecouplingError, SimulationError) as exc:
+        record["outcome"] = (
+            "envelope" if isinstance(exc, EnvelopeError)
+            else "singular" if isinstance(exc, SingularDecouplingError)
+            else "non-finite" if str(exc) == "non-finite signal"
+            else "diverged")
+        record["t_fail"] = exc.t if exc.t is not None else math.nan
+        record["message"] = str(exc).splitlines()[0][:200]
+        record.update({f: math.nan for f in metric_names})
+    return record, trace
+
+
+def run_sweep(deltas: np.ndarray, controllers: Sequence[str] = (
+        "ndobc", "baseline", "naive"), *, scenario: str = "nominal",
+        t_final: float = 100.0, dt: float = DEFAULT_DT,
+        jobs: int | None = None, scheduler: str | None = None,
+        progress: Callable[[int, int, int], None] | None = None
+        ) -> SweepResult:
+    """Run every sample of the box with every controller.
+
+    Parameters
+    ----------
+    deltas : array_like (n, 7)
+        Samples (see :func:`box_corners`, :func:`box_samples`).
+    controllers : sequence of str
+        Controllers to compare (``'ndobc'``, ``'baseline'``, ``'naive'``).
+    scenario : str
+        Commands and external disturbances (``'nominal'``: commands only,
+        ``'disturbance'``: with the Fig. 2 disturbances).  Its own
+        perturbations are replaced by each sample.
+    t_final, dt : float
+        Horizon and step of each run [s].
+    jobs : int, optional
+        Local worker processes (default: all cores; 1 runs in-process).
+    scheduler : str, optional
+        Address of a Dask distributed scheduler; the runs go there instead.
+    progress : callable, optional
+        ``progress(done, total, failures)`` after each finished run.
+
+    Returns
+    -------
+    SweepResult
+        Rows in the order (sample, controller), whatever ran them.
+    """
+    from .loop import CONTROLLERS
+    from .simulate import time_grid
+
+    deltas = np.atleast_2d(np.asarray(deltas, dtype=float))
+    if deltas.shape[1] != len(PERTURBATION_NAMES):
+        raise ValueError(f"samples need {len(PERTURBATION_NAMES)} columns "
+                         f"({', '.join(PERTURBATION_NAMES)}), got "
+                         f"{deltas.shape[1]}")
+    for c in controllers:
+        if c not in CONTROLLERS:
+            raise ValueError(f"unknown controller {c!r}; valid: "
+                             f"{', '.join(CONTROLLERS)}")
+    get_scenario(scenario)
+    T = time_grid(t_final, dt)
+    tasks = [(i, tuple(row), c, scenario, t_final, dt)
+             for i, row in enumerate(deltas) for c in controllers]
+    results: dict = {}
+    failures = 0
+
+    def collect(k, out):
+        nonlocal failures
+        results[k] = out
+        failures += out[0]["outcome"] != "ok"
+        if progress:
+            progress(len(results), len(tasks), failures)
+
+    if scheduler:
+        from dask.distributed import Client, as_completed
+        with Client(scheduler) as client:
+            futures = client.map(_one_run, tasks, pure=False)
+            index = {f.key: k for k, f in enumerate(futures)}
+            for fut in as_completed(futures):
+                collect(index[fut.key], fut.result())
+    else:
+        jobs = max(1, min(jobs or os.cpu_count() or 1, len(tasks)))
+        if jobs == 1:
+            for k, task in enumerate(tasks):
+                collect(k, _one_run(task))
+        else:
+            from .reproduce import _warm_up
+            _warm_up([(scenario, c) for c in controllers], dt)
+            with ProcessPoolExecutor(max_workers=jobs) as pool:
+                # chunks keep the per-task overhead small, order is kept
+                for k, out in enumerate(pool.map(
+                        _one_run, tasks,
+                        chunksize=max(1, len(tasks) // (8 * jobs)))):
+                    collect(k, out)
+    records, traces = [], {}
+    for k, task in enumerate(tasks):
+        record, trace = results[k]
+        records.append(record)
+        if trace is not None:
+            traces[task[0], task[2]] = trace
+    return SweepResult(deltas=deltas, records=records,
+                       time=T[::TRACE_STRIDE], traces=traces,
+                       scenario=scenario)
+
+
+def text_progress(stream=None):
+    """A one-line progress bar: runs done and failures (for ``progress``)."""
+    stream = stream or sys.stderr
+    tty = stream.isatty()
+    last = [-1]
+
+    def show(done, total, failures):
+        width = 30
+        fill = int(width * done / total)
+        if not tty and fill == last[0] and done != total:
+            return          # in a log: one line per step of the bar
+        last[0] = fill
+        bar = f"  [{'#' * fill}{'.' * (width - fill)}] {done}/{total} runs, " \
+              f"{failures} failed"
+        stream.write(("\r" + bar) if tty else (bar + "\n"))
+        if tty and done == total:
+            stream.write("\n")
+        stream.flush()
+    return show
+
+
+CSV_FIELDS = (("sample",) + PERTURBATION_NAMES
+              + ("controller", "outcome", "t_fail")
+              + tuple(f for f in METRIC_FIELDS
+                      if f not in ("scenario", "controller")) + ("message",))
+
+
+def write_sweep_csv(result: SweepResult, path) -> None:
+    """Write one row per run (the deltas, controller, outcome, metrics)."""
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(CSV_FIELDS))
+        w.writeheader()
+        w.writerows(result.records)
+
+
+def summary_table(result: SweepResult) -> list[dict]:
+    """Per controller: runs, failures, worst and median |end error| of V, h,
+    and the sample with the worst |h| end error."""
+    rows = []
+    for c in result.controllers():
+        recs = [r for r in result.records if r["controller"] == c]
+        ok = [r for r in recs if r["outcome"] == "ok"]
+        eV = np.array([abs(r["end_error_V"]) for r in ok])
+        eh = np.array([abs(r["end_error_h"]) for r in ok])
+        worst = max(ok, key=lambda r: abs(r["end_error_h"])) if ok else None
+        rows.append({
+            "controller": c, "runs": len(recs), "failures": len(recs) - len(ok),
+            "worst_V": float(eV.max()) if ok else math.nan,
+            "median_V": float(np.median(eV)) if ok else math.nan,
+            "worst_h": float(eh.max()) if ok else math.nan,
+            "median_h": float(np.median(eh)) if ok else math.nan,
+            "worst_sample": worst["sample"] if worst else None,
+            "worst_deltas": ({k: worst[k] for k in PERTURBATION_NAMES}
+                             if worst else None),
+        })
+    return rows
+
+
+def _deltas_label(d: dict) -> str:
+    short = {"D_m": "m", "D_I": "I", "D_S": "S", "D_cbar": "c", "D_rho": "rho",
+             "D_ce": "ce", "D_CMa": "CMa"}
+    return " ".join(f"{short[k]}{v:+.2f}" for k, v in d.items())
+
+
+def sweep_figures(result: SweepResult, out_dir, dpi: int = 110) -> list[str]:
+    """Write ``envelope.png`` and ``end_errors.png``; return their names."""
+    import matplotlib
+    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps"):
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from pathlib import Path
+    out = Path(out_dir)
+    colors = {"ndobc": "C0", "baseline": "C3", "naive": "C2"}
+    summary = {r["controller"]: r for r in summary_table(result)}
+    fig, axes = plt.subplots(2, 1, figsize=(10, 8), sharex=True)
+    for c in result.controllers():
+        tr = [v for (i, cc), v in result.traces.items() if cc == c]
+        if not tr:
+            continue
+        for ax, k in zip(axes, (0, 1)):
+            E = np.array([t[k] for t in tr])
+            ax.fill_between(result.time, E.min(axis=0), E.max(axis=0),
+                            color=colors.get(c), alpha=0.3,
+                            label=f"{c} (min-max of {len(tr)} runs)")
+            ax.plot(result.time, np.median(E, axis=0), color=colors.get(c),
+                    lw=1)
+    axes[0].set_ylabel("V - yr_V [ft/s]")
+    axes[1].set_ylabel("h - yr_h [ft]")
+    axes[1].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[0].set_title(f"Envelope of tracking errors over the uncertainty box "
+                      f"({result.scenario} scenario; line: median)")
+    fig.tight_layout()
+    fig.savefig(out / "envelope.png", dpi=dpi)
+    plt.close(fig)
+
+    ctrls = result.controllers()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5))
+    for ax, key, unit in zip(axes, ("end_error_V", "end_error_h"),
+                             ("ft/s", "ft")):
+        data = [np.abs([r[key] for r in result.records
+                        if r["controller"] == c and r["outcome"] == "ok"])
+                for c in ctrls]
+        data = [np.maximum(d, 1e-6) for d in data]
+        ax.boxplot(data, tick_labels=ctrls, whis=(0, 100))
+        ax.set_yscale("log")
+        ax.set_ylabel(f"|{key.replace('end_error_', 'end error ')}| [{unit}]")
+        ax.grid(True, alpha=0.3, which="both")
+    for k, c in enumerate(ctrls):
+        s = summary[c]
+        if s["worst_deltas"]:
+            axes[1].annotate(
+                f"worst: sample {s['worst_sample']}\n"
+                f"{_deltas_label(s['worst_deltas'])}",
+                (k + 1, max(s["worst_h"], 1e-6)), fontsize=6.5,
+                textcoords="offset points", xytext=(-60, 8))
+    fig.suptitle("End errors over the uncertainty box "
+                 f"({len(result.deltas)} samples; whiskers: min-max)")
+    fig.tight_layout()
+    fig.savefig(out / "end_errors.png", dpi=dpi)
+    plt.close(fig)
+    return ["envelope.png", "end_errors.png"]
