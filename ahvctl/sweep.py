@@ -322,15 +322,18 @@ def sweep_figures(result: SweepResult, out_dir, dpi: int = 110) -> list[str]:
     colors = {"ndobc": "C0", "baseline": "C3", "naive": "C2"}
     summary = {r["controller"]: r for r in summary_table(result)}
     fig, axes = plt.subplots(2, 1, figsize=(10, 8), sharex=True)
-    for c in result.controllers():
+    draw_order = sorted(result.controllers(), key=lambda c: {
+        "baseline": 0, "naive": 1, "ndobc": 2}.get(c, 3))   # NDOBC on top
+    for c in draw_order:
         tr = [v for (i, cc), v in result.traces.items() if cc == c]
         if not tr:
             continue
         for ax, k in zip(axes, (0, 1)):
             E = np.array([t[k] for t in tr])
             ax.fill_between(result.time, E.min(axis=0), E.max(axis=0),
-                            color=colors.get(c), alpha=0.3,
-                            label=f"{c} (min-max of {len(tr)} runs)")
+                            color=colors.get(c), alpha=0.25 if c != "ndobc"
+                            else 0.55, lw=0,
+                            label=f"{c} (min-max of {len(tr)} ok runs)")
             ax.plot(result.time, np.median(E, axis=0), color=colors.get(c),
                     lw=1)
     axes[0].set_ylabel("V - yr_V [ft/s]")
@@ -346,28 +349,27 @@ def sweep_figures(result: SweepResult, out_dir, dpi: int = 110) -> list[str]:
     plt.close(fig)
 
     ctrls = result.controllers()
-    fig, axes = plt.subplots(1, 2, figsize=(11, 5))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5.8))
+    labels = [f"{c}\n{summary[c]['runs'] - summary[c]['failures']} ok, "
+              f"{summary[c]['failures']} failed" for c in ctrls]
     for ax, key, unit in zip(axes, ("end_error_V", "end_error_h"),
                              ("ft/s", "ft")):
         data = [np.abs([r[key] for r in result.records
                         if r["controller"] == c and r["outcome"] == "ok"])
                 for c in ctrls]
-        data = [np.maximum(d, 1e-6) for d in data]
-        ax.boxplot(data, tick_labels=ctrls, whis=(0, 100))
+        data = [np.maximum(d, 1e-6) if len(d) else [np.nan] for d in data]
+        ax.boxplot(data, tick_labels=labels, whis=(0, 100))
         ax.set_yscale("log")
         ax.set_ylabel(f"|{key.replace('end_error_', 'end error ')}| [{unit}]")
         ax.grid(True, alpha=0.3, which="both")
-    for k, c in enumerate(ctrls):
-        s = summary[c]
-        if s["worst_deltas"]:
-            axes[1].annotate(
-                f"worst: sample {s['worst_sample']}\n"
-                f"{_deltas_label(s['worst_deltas'])}",
-                (k + 1, max(s["worst_h"], 1e-6)), fontsize=6.5,
-                textcoords="offset points", xytext=(-60, 8))
+    worst = [f"worst |h| end error, {c}: sample {summary[c]['worst_sample']} "
+             f"({_deltas_label(summary[c]['worst_deltas'])}), "
+             f"{summary[c]['worst_h']:.3g} ft"
+             for c in ctrls if summary[c]["worst_deltas"]]
+    fig.text(0.01, 0.01, "\n".join(worst), fontsize=8, va="bottom")
     fig.suptitle("End errors over the uncertainty box "
                  f"({len(result.deltas)} samples; whiskers: min-max)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.03 * (len(worst) + 1), 1, 1))
     fig.savefig(out / "end_errors.png", dpi=dpi)
     plt.close(fig)
     return ["envelope.png", "end_errors.png"]
