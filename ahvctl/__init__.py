@@ -18,7 +18,14 @@ observer      the finite-time NDO block (eq. 15)
 controllers   baseline NDI, NDOBC and naive compensation blocks (eq. 18)
 loop          the Fig. 1 interconnect
 simulate      runs from trim
-errors        SimulationError, EnvelopeError
+interconnect  ScheduledInterconnect: each block evaluated once per call
+scenarios     the paper's Section V studies as data
+metrics       tracking metrics of a run
+plots         figures in the style of the paper's Figs. 2-4
+reproduce     the six paper runs, figures, metrics, claims table
+sweep         robustness sweeps over the uncertainty box (local or Dask)
+errors        SimulationError, EnvelopeError, SingularDecouplingError
+cli           the ``ahvctl`` command
 """
 
 from .constants import (
@@ -32,10 +39,13 @@ from .linear import (
     eq23_residuals, linearize_scaled, name_modes, open_loop_linearization,
     reference_model,
 )
+from .interconnect import ScheduledInterconnect, scheduled
 from .loop import closed_loop, loop_with_estimate_input
+from .metrics import RunMetrics, run_metrics
 from .model import equations_of_motion, symbolic_model
 from .observer import observer_system, remark3_initial_state
 from .plant import plant_system
+from .scenarios import SCENARIOS, Scenario, get_scenario, run_scenario
 from .simulate import simulate
 from .solvers import RK4
 from .trim import Trim, TrimError, trim
@@ -64,10 +74,12 @@ __all__ = [
     # blocks and loop
     "plant_system", "observer_system", "remark3_initial_state",
     "controller_system", "Gains", "HurwitzError", "check_gains",
-    "closed_loop", "loop_with_estimate_input",
+    "closed_loop", "loop_with_estimate_input", "ScheduledInterconnect",
+    "scheduled",
     # trim, simulation
     "Trim", "TrimError", "trim", "RK4", "simulate", "SimulationError",
-    "EnvelopeError",
+    "EnvelopeError", "SCENARIOS", "Scenario", "get_scenario", "run_scenario",
+    "RunMetrics", "run_metrics",
     # linear analysis
     "linearize_scaled", "open_loop_linearization", "name_modes",
     "controllability_rank", "closed_loop_linearization", "eigenvalue_table",
