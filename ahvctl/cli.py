@@ -215,7 +215,7 @@ def _cmd_reproduce(args) -> int:
                         progress=lambda line: print("  " + line, flush=True))
     print(metrics_table(metrics))
     print(f"wrote fig2.png fig3.png fig4.png fig2_observer.png metrics.csv "
-          f"metrics.json to {args.out}")
+          f"metrics.json claims.md to {args.out}")
     print(f"total time {time.perf_counter() - t0:.1f} s")
     return 0
 
@@ -311,7 +311,8 @@ def main(argv: list[str] | None = None) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("default")
             return _COMMANDS[args.command](args)
-    except (ValueError, RuntimeError) as exc:
+    except (ValueError, RuntimeError, OSError) as exc:
+        # OSError: an unreachable Dask scheduler, an unwritable --out
         print(f"ahvctl: error: {exc}".splitlines()[0], file=sys.stderr)
         return 1
 
