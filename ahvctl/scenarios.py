@@ -79,6 +79,9 @@ class Scenario:
         ``T -> (6, len(T))`` external disturbances.
     figure : str or None
         The paper's figure this reproduces (``'fig2'`` ...).
+    breakpoints : tuple of float
+        Times where the disturbance jumps (resolved by RK4 when
+        ``resolve_switches=True``).
     command : (float, float)
         Commanded V [ft/s] and h [ft].
     t_final : float
@@ -93,13 +96,16 @@ class Scenario:
     command: tuple[float, float] = DEFAULT_COMMAND
     t_final: float = 150.0
     notes: str = field(default="", compare=False)
+    #: times where the disturbance jumps (for ``resolve_switches``)
+    breakpoints: tuple[float, ...] = ()
 
 
 SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
     Scenario("nominal", "Nominal: command steps only"),
     Scenario("disturbance", "External disturbances (paper Fig. 2)",
              disturbance=paper_disturbance, figure="fig2",
-             notes="d1, d3, d6 from 50 s; d2, d4, d5 from 100 s"),
+             notes="d1, d3, d6 from 50 s; d2, d4, d5 from 100 s",
+             breakpoints=(50.0, 100.0)),
     Scenario("case1", "Case I: every perturbation +25 % (paper Fig. 3)",
              perturbations=0.25, figure="fig3"),
     Scenario("case2", "Case II: every perturbation -25 % (paper Fig. 4)",
@@ -132,6 +138,7 @@ def run_scenario(scenario: str | Scenario, controller: str = "ndobc", *,
     """
     sc = get_scenario(scenario)
     kwargs.setdefault("perturbations", sc.perturbations)
+    kwargs.setdefault("breakpoints", sc.breakpoints)
     return simulate(controller, t_final=sc.t_final if t_final is None
                     else t_final, dt=dt, command=sc.command,
                     disturbance=sc.disturbance, **kwargs)

@@ -17,7 +17,7 @@ from typing import Callable
 import control as ct
 import numpy as np
 
-from .constants import INPUT_NAMES, STATE_NAMES
+from .constants import INPUT_NAMES, STATE_NAMES, THRUST_SWITCH_BETA
 from .errors import EnvelopeError, SimulationError
 from .loop import CONTROLLERS, closed_loop
 from .observer import W_HAT, remark3_initial_state
@@ -29,6 +29,11 @@ __all__ = ["simulate", "SimulationError", "EnvelopeError", "time_grid",
 
 #: The paper's commands: V = 15,180 ft/s (+120), h = 112,000 ft (+2,000).
 DEFAULT_COMMAND = (15180.0, 112000.0)
+#: With ``resolve_switches``: a disturbance jump at a breakpoint b is placed
+#: at b + JUMP_SHIFT, as a ramp of 2 * JUMP_EPS (well inside the RK4 switch
+#: margin of 1e-6 s, and off the output grid).
+JUMP_SHIFT = 1e-5
+JUMP_EPS = 1e-7
 
 
 def time_grid(t_final: float, dt: float) -> np.ndarray:
@@ -93,7 +98,8 @@ def simulate(controller: str = "ndobc", *, t_final: float = 150.0,
              disturbance: Callable | None = None, perturbations=None,
              x0=None, loop: ct.InterconnectedSystem | None = None,
              method=RK4, solve_ivp_kwargs: dict | None = None,
-             params: dict | None = None) -> ct.TimeResponseData:
+             params: dict | None = None, resolve_switches: bool = True,
+             breakpoints=()) -> ct.TimeResponseData:
     """Simulate the closed loop of Fig. 1 from trim.
 
     Parameters
@@ -125,6 +131,22 @@ def simulate(controller: str = "ndobc", *, t_final: float = 150.0,
         Extra keywords for ``solve_ivp``; for RK4 the step defaults to dt.
     params : dict, optional
         Parameter overrides passed to ``ct.input_output_response``.
+    resolve_switches : bool
+        Split RK4 steps where beta crosses the thrust-branch switch (beta =
+        1), where the control law jumps (its Lie derivatives contain
+        dC_T/dbeta), so that no step straddles it (see
+        :class:`~ahvctl.solvers.RK4`, ``switches``); with ``breakpoints``,
+        jumps of the disturbance too.  Default True: without it a fixed step
+        resolves these discontinuities only to O(dt) (0.11 ft/s in V at
+        dt = 0.01 s in the paper's runs; with it, 0.03 ft/s against a
+        dt = 0.001 s run).  Ignored for methods other than RK4.
+    breakpoints : sequence of float
+        Times [s] where the disturbance jumps (e.g. ``(50, 100)`` for the
+        paper's Fig. 2 study); used with ``resolve_switches``.  The inputs
+        are then sampled with each jump as a ramp of 2e-7 s placed
+        ``JUMP_SHIFT`` = 1e-5 s after the breakpoint (python-control
+        interpolates inputs linearly between samples), and the RK4 steps
+        are split there; outputs stay on the regular grid.
 
     Returns
     -------
@@ -154,8 +176,19 @@ def simulate(controller: str = "ndobc", *, t_final: float = 150.0,
     elif perturbations is not None:
         raise ValueError("give perturbations to closed_loop() when passing "
                          "a prebuilt loop")
-    U = np.vstack([sample_signal(command, T, 2, "command"),
-                   sample_signal(disturbance, T, 6, "disturbance")])
+    T_in, jumps = T, []
+    if resolve_switches and method is RK4:
+        jumps = sorted(float(b) + JUMP_SHIFT for b in breakpoints
+                       if 0.0 < float(b) + JUMP_SHIFT < T[-1])
+        if jumps:
+            T_in = np.union1d(T, np.concatenate(
+                [np.array(jumps) - JUMP_EPS, np.array(jumps) + JUMP_EPS]))
+    shifted = disturbance
+    if jumps and callable(disturbance):
+        def shifted(t, d=disturbance):
+            return d(np.asarray(t) - JUMP_SHIFT)
+    U = np.vstack([sample_signal(command, T_in, 2, "command"),
+                   sample_signal(shifted, T_in, 6, "disturbance")])
     x_plant = trim().x if x0 is None else np.asarray(x0, dtype=float)
     if x_plant.shape != (7,) or not np.all(np.isfinite(x_plant)):
         raise ValueError(f"x0 must be 7 finite plant states "
@@ -165,10 +198,16 @@ def simulate(controller: str = "ndobc", *, t_final: float = 150.0,
     kwargs = dict(solve_ivp_kwargs or {})
     if method is RK4:
         kwargs.setdefault("dt", dt)
+        if resolve_switches:
+            k = next(i for i, n in enumerate(loop.state_labels)
+                     if n in ("beta", "plant_beta", "plant.beta"))
+            kwargs["switches"] = [
+                lambda t, y, k=k: y[k] - THRUST_SWITCH_BETA] + [
+                lambda t, y, tj=tj: t - tj for tj in jumps]
     try:
         resp = ct.input_output_response(
-            loop, T, U, X0, params=params, solve_ivp_method=method,
-            solve_ivp_kwargs=kwargs)
+            loop, T_in, U, X0, params=params, solve_ivp_method=method,
+            solve_ivp_kwargs=kwargs, t_eval=T)
     except RuntimeError as exc:
         if "solve_ivp failed" in str(exc):
             msg = str(exc).replace("solve_ivp failed: ", "")

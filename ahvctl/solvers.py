@@ -32,7 +32,7 @@ costs no additional right-hand-side evaluations.
 from __future__ import annotations
 
 import cmath
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -159,9 +159,19 @@ class RK4(OdeSolver):
         vectorized: bool = False,
         dt: float | None = None,
         first_step: float | None = None,
+        switches: Sequence[Callable[[float, NDArray], float]] = (),
+        switch_margin: float = 1e-6,
         **extraneous: object,
     ) -> None:
         warn_extraneous(extraneous)
+        self._switches = tuple(switches)
+        if not (np.isfinite(switch_margin) and switch_margin > 0):
+            raise ValueError(f"`switch_margin` must be positive and finite, "
+                             f"got {switch_margin!r}")
+        self._margin = float(switch_margin)
+        # (end time, ends on the grid, check switches) of the sub-steps of
+        # a split step, in time order
+        self._pending: list[tuple[float, bool, bool]] = []
         if dt is None:
             dt = DEFAULT_DT if first_step is None else first_step
             name = "dt" if first_step is None else "first_step"
@@ -187,14 +197,9 @@ class RK4(OdeSolver):
         self._y_old: NDArray | None = None
         self._stages: tuple[NDArray, ...] = ()  # scaled stages of the last step
 
-    def _step_impl(self) -> tuple[bool, str | None]:
-        t = self.t
-        y = self.y
+    def _attempt(self, t: float, y: NDArray, t_new: float):
+        """One RK4 step from (t, y) to t_new: (y_new, stages) or a message."""
         fun = self.fun
-
-        t_new = self._t0 + (self._k + 1) * self._hs
-        if self.direction * (self.t_bound - t_new) <= self._merge_tol:
-            t_new = self.t_bound
         h = t_new - t
         h2 = 0.5 * h
         t_mid = t + h2
@@ -217,7 +222,7 @@ class RK4(OdeSolver):
                 raise
             if isinstance(exc, ValueError) and type(exc) is not ValueError:
                 raise
-            return False, (
+            return (
                 f"RK4 right-hand side failed ({type(exc).__name__}: {exc}) "
                 f"in the step from t={t:.10g} to t={t_new:.10g}; the "
                 "solution diverged."
@@ -235,14 +240,86 @@ class RK4(OdeSolver):
         # A finite sum implies finite entries; the elementwise test only runs
         # when the sum is not finite (it can overflow for huge finite states).
         if not cmath.isfinite(y_new.sum()) and not np.isfinite(y_new).all():
-            return False, (
+            return (
                 f"RK4 state became non-finite (NaN or Inf) in the step from "
                 f"t={t:.10g} to t={t_new:.10g}; the solution diverged."
             )
+        return y_new, (H1, H2, K3, K4)
 
-        self._k += 1
+    def _switch_points(self, t, y, t_new, y_new, stages) -> list[float]:
+        """Sub-step ends around the first switch crossed in (t, t_new).
+
+        For a switching function g that changes sign over the step, the
+        times where the step's dense output has g = +-margin on either side
+        of the crossing (found by bisection on the interpolant): the step is
+        then redone as [t, t_a] (old side), [t_a, t_b] (a sliver across the
+        switch) and [t_b, t_new] (new side), so that no stage of a full-size
+        step sees the other side of the discontinuity.
+        """
+        h = t_new - t
+        dense = None
+        best = None
+        for g in self._switches:
+            s0, s1 = float(g(t, y)), float(g(t_new, y_new))
+            if not (s0 * s1 < 0.0) or abs(s0) <= self._margin:
+                continue
+            if dense is None:
+                dense = RK4DenseOutput(t, t_new, y, y_new, *stages)
+            sign = 1.0 if s0 > 0 else -1.0
+
+            def theta_at(level, g=g, sign=sign, dense=dense):
+                lo, hi = 0.0, 1.0        # g - level: sign at lo, -sign at hi
+                for _ in range(60):
+                    mid = 0.5 * (lo + hi)
+                    tm = t + mid * h
+                    if sign * (float(g(tm, dense._point(tm))) - level) > 0:
+                        lo = mid
+                    else:
+                        hi = mid
+                return lo, hi
+            ta = theta_at(sign * self._margin)[0]
+            tb = theta_at(-sign * self._margin)[1]
+            if best is None or ta < best[0]:
+                best = (ta, tb)
+        if best is None:
+            return []
+        ta, tb = best
+        points = [t + ta * h] if ta * abs(h) > 1e-12 * self.dt else []
+        if tb < 1.0 - 1e-12:
+            points.append(t + tb * h)
+        return points
+
+    def _step_impl(self) -> tuple[bool, str | None]:
+        t = self.t
+        y = self.y
+        if self._pending:                 # the rest of a step split at a switch
+            t_new, on_grid, check = self._pending.pop(0)
+        else:
+            t_new = self._t0 + (self._k + 1) * self._hs
+            if self.direction * (self.t_bound - t_new) <= self._merge_tol:
+                t_new = self.t_bound
+            on_grid, check = True, bool(self._switches)
+        for _ in range(40):
+            result = self._attempt(t, y, t_new)
+            if isinstance(result, str):
+                return False, result
+            y_new, stages = result
+            points = (self._switch_points(t, y, t_new, y_new, stages)
+                      if check else [])
+            if not points:
+                break
+            # Redo as [t, t_a] (checked again: the straddling step's
+            # interpolant locates the switch only roughly), a sliver
+            # [t_a, t_b] across it, and the rest of the original step.
+            rest = [(points[-1], False, False)] if len(points) == 2 else []
+            if len(points) == 2 or points[0] != t_new:
+                self._pending[:0] = rest + [(t_new, on_grid, True)]
+            t_new, on_grid = points[0], False
+            check = len(points) == 2       # a lone sliver is not re-checked
+        if on_grid:
+            self._k += 1
         self._y_old = y
-        self._stages = (H1, H2, K3, K4)
+        self._stages = stages
         self.t = t_new
         self.y = y_new
         return True, None

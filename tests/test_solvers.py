@@ -320,3 +320,42 @@ def test_reused_output_buffer_is_safe() -> None:
     np.testing.assert_array_equal(a.y, b.y)
     t = np.linspace(0.0, 1.0, 37)
     np.testing.assert_array_equal(a.sol(t), b.sol(t))
+
+
+# ---------------------------------------------------------------------------
+# Switching functions: steps split where the right side jumps
+# ---------------------------------------------------------------------------
+
+def _jump_rhs(t, y):
+    return np.array([-y[0] if y[0] > 0.5 else -3.0 * y[0]])
+
+
+def test_switches_restore_fourth_order_across_a_jump():
+    """x' = -x above 0.5, -3x below: exact x(2) = 0.5 exp(-3 (2 - ln 2))."""
+    exact = 0.5 * math.exp(-3.0 * (2.0 - math.log(2.0)))
+    errs = {}
+    for sw in ((), (lambda t, y: y[0] - 0.5,)):
+        for dt in (0.1, 0.05, 0.025):
+            sol = solve_ivp(_jump_rhs, (0, 2), [1.0], method=RK4, dt=dt,
+                            switches=sw, t_eval=[2.0])
+            errs[len(sw), dt] = abs(sol.y[0, -1] - exact)
+    # without: an O(dt) error that depends on where in a step the jump
+    # falls (measured 2e-4, 3e-5, 5e-5); with: 3e-6, 2e-7, 8e-7, the last
+    # set by the 1e-6 margin of the sliver step across the jump
+    for dt in (0.1, 0.05, 0.025):
+        assert errs[1, dt] < 1e-5
+        assert errs[1, dt] < errs[0, dt] / 20
+
+
+def test_switch_splitting_keeps_the_output_grid():
+    T = np.linspace(0, 2, 41)
+    sol = solve_ivp(_jump_rhs, (0, 2), [1.0], method=RK4, dt=0.05,
+                    switches=[lambda t, y: y[0] - 0.5], t_eval=T)
+    np.testing.assert_array_equal(sol.t, T)
+    assert sol.nfev > 4 * 40            # the split step cost extra stages
+
+
+def test_bad_switch_margin():
+    with pytest.raises(ValueError, match="switch_margin"):
+        solve_ivp(_jump_rhs, (0, 1), [1.0], method=RK4, switches=[],
+                  switch_margin=0.0)
