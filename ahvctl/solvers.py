@@ -49,6 +49,9 @@ DEFAULT_DT: float = 0.01
 # sliver step caused by rounding of ``t0 + k*dt`` or ``t_bound``.
 _MERGE_RTOL = 1e-9
 
+# A switch crossed again within this many steps of its last split is not
+# resolved again (the solution slides along it: nothing to locate).
+_CHATTER_STEPS = 10
 # Dense output snaps to the step end points within this fraction of the step.
 _SNAP = 1e-12
 
@@ -169,6 +172,7 @@ class RK4(OdeSolver):
             raise ValueError(f"`switch_margin` must be positive and finite, "
                              f"got {switch_margin!r}")
         self._margin = float(switch_margin)
+        self._last_split: dict[int, int] = {}  # switch -> step of last split
         # (end time, ends on the grid, check switches) of the sub-steps of
         # a split step, in time order
         self._pending: list[tuple[float, bool, bool]] = []
@@ -246,7 +250,7 @@ class RK4(OdeSolver):
             )
         return y_new, (H1, H2, K3, K4)
 
-    def _switch_points(self, t, y, t_new, y_new, stages) -> list[float]:
+    def _switch_points(self, t, y, t_new, y_new, stages):
         """Sub-step ends around the first switch crossed in (t, t_new).
 
         For a switching function g that changes sign over the step, the
@@ -259,7 +263,10 @@ class RK4(OdeSolver):
         h = t_new - t
         dense = None
         best = None
-        for g in self._switches:
+        for n, g in enumerate(self._switches):
+            if 0 < self._k - self._last_split.get(n, -_CHATTER_STEPS) \
+                    < _CHATTER_STEPS:
+                continue        # crossed again at once: a sliding motion
             s0, s1 = float(g(t, y)), float(g(t_new, y_new))
             if not (s0 * s1 < 0.0) or abs(s0) <= self._margin:
                 continue
@@ -280,14 +287,18 @@ class RK4(OdeSolver):
             ta = theta_at(sign * self._margin)[0]
             tb = theta_at(-sign * self._margin)[1]
             if best is None or ta < best[0]:
-                best = (ta, tb)
+                best = (ta, tb, n)
         if best is None:
-            return []
-        ta, tb = best
-        points = [t + ta * h] if ta * abs(h) > 1e-12 * self.dt else []
-        if tb < 1.0 - 1e-12:
-            points.append(t + tb * h)
-        return points
+            return None, None
+        ta, tb, n = best
+        self._last_split[n] = self._k
+        # keep only ends that make progress in floating point
+        tiny = 1e-9 * self.dt + 8 * np.spacing(abs(t) + abs(t_new))
+
+        def inside(p):
+            return p if (self.direction * (p - t) > tiny
+                         and self.direction * (t_new - p) > tiny) else None
+        return inside(t + ta * h), inside(t + tb * h)
 
     def _step_impl(self) -> tuple[bool, str | None]:
         t = self.t
@@ -299,23 +310,26 @@ class RK4(OdeSolver):
             if self.direction * (self.t_bound - t_new) <= self._merge_tol:
                 t_new = self.t_bound
             on_grid, check = True, bool(self._switches)
-        for _ in range(40):
+        for _ in range(12):
             result = self._attempt(t, y, t_new)
             if isinstance(result, str):
                 return False, result
             y_new, stages = result
-            points = (self._switch_points(t, y, t_new, y_new, stages)
-                      if check else [])
-            if not points:
+            if not check:
+                break
+            t_a, t_b = self._switch_points(t, y, t_new, y_new, stages)
+            if t_a is None and t_b is None:
                 break
             # Redo as [t, t_a] (checked again: the straddling step's
             # interpolant locates the switch only roughly), a sliver
             # [t_a, t_b] across it, and the rest of the original step.
-            rest = [(points[-1], False, False)] if len(points) == 2 else []
-            if len(points) == 2 or points[0] != t_new:
-                self._pending[:0] = rest + [(t_new, on_grid, True)]
-            t_new, on_grid = points[0], False
-            check = len(points) == 2       # a lone sliver is not re-checked
+            rest = [(t_b, False, False)] if t_a is not None and t_b is not None \
+                else []
+            self._pending[:0] = rest + [(t_new, on_grid, True)]
+            if t_a is not None:
+                t_new, on_grid, check = t_a, False, True
+            else:                           # already at the switch: sliver
+                t_new, on_grid, check = t_b, False, False
         if on_grid:
             self._k += 1
         self._y_old = y

@@ -359,3 +359,16 @@ def test_bad_switch_margin():
     with pytest.raises(ValueError, match="switch_margin"):
         solve_ivp(_jump_rhs, (0, 1), [1.0], method=RK4, switches=[],
                   switch_margin=0.0)
+
+
+def test_sliding_on_a_switch_does_not_stall():
+    """x' = -sign(x - 0.5): the solution reaches 0.5 and slides on it, so the
+    switch is crossed at every step; the solver must keep going (each split
+    only once in a while) and stay within O(dt) of 0.5."""
+    sol = solve_ivp(lambda t, y: np.array([-np.sign(y[0] - 0.5)]), (0, 5),
+                    [1.0], method=RK4, dt=0.01,
+                    switches=[lambda t, y: y[0] - 0.5],
+                    t_eval=np.linspace(0, 5, 501))
+    assert sol.success and sol.t[-1] == 5.0
+    assert sol.nfev < 4 * 500 * 3
+    assert np.abs(sol.y[0, sol.t > 1.0] - 0.5).max() < 0.02
