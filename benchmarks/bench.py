@@ -35,11 +35,9 @@ from ahvctl.codegen import compiled
 from ahvctl.controllers import Gains, _law_coefficients
 from ahvctl.loop import closed_loop
 from ahvctl.model import constants_vector
-from ahvctl.observer import _gains, remark3_initial_state
+from ahvctl.observer import _gains
 from ahvctl.scenarios import SCENARIOS, run_scenario
-from ahvctl.simulate import sample_signal, simulate, time_grid
-from ahvctl.solvers import RK4
-from ahvctl.trim import trim
+from ahvctl.simulate import simulate
 
 RUNS = [(s, c) for s in ("disturbance", "case1", "case2")
         for c in ("ndobc", "baseline")]
@@ -95,21 +93,20 @@ def fused_loop(controller: str, perturbations) -> ct.NonlinearIOSystem:
     def out(t, X, U, params):
         return np.concatenate([X[:7], law(X, U)])
 
-    return ct.nlsys(rhs, out, states=25 if observer else 7, inputs=8,
-                    outputs=9, name="fused")
+    from ahvctl.constants import INPUT_NAMES, STATE_NAMES
+    from ahvctl.observer import NDO_STATES
+    states = [f"plant_{n}" for n in STATE_NAMES] + (
+        [f"ndo_{n}" for n in NDO_STATES] if observer else [])
+    return ct.nlsys(rhs, out, states=states, inputs=8,
+                    outputs=list(STATE_NAMES + INPUT_NAMES), name="fused")
 
 
 def run_fused(scenario, controller, dt=0.01, t_final=None):
+    """The fused loop through the same simulate() (same solver settings)."""
     sc = SCENARIOS[scenario]
-    T = time_grid(t_final or sc.t_final, dt)
-    U = np.vstack([sample_signal(sc.command, T, 2, "command"),
-                   sample_signal(sc.disturbance, T, 6, "disturbance")])
-    x0 = trim().x
-    X0 = np.concatenate([x0, remark3_initial_state(x0)]) \
-        if controller == "ndobc" else x0
-    return ct.input_output_response(
-        fused_loop(controller, sc.perturbations), T, U, X0,
-        solve_ivp_method=RK4, solve_ivp_kwargs={"dt": dt})
+    return simulate(loop=fused_loop(controller, sc.perturbations),
+                    t_final=t_final or sc.t_final, dt=dt, command=sc.command,
+                    disturbance=sc.disturbance, breakpoints=sc.breakpoints)
 
 
 # --------------------------------------------------------------------------
@@ -172,7 +169,7 @@ def count_evaluations(loop, scenario):
     try:
         sc = SCENARIOS[scenario]
         simulate(loop=loop, t_final=sc.t_final, command=sc.command,
-                 disturbance=sc.disturbance)
+                 disturbance=sc.disturbance, breakpoints=sc.breakpoints)
     finally:
         del loop._rhs, loop._out
     return counts
@@ -212,11 +209,12 @@ def main():
         loop = closed_loop(controller, sc.perturbations)
         wall, resp = median_time(lambda loop=loop, sc=sc: simulate(
             loop=loop, t_final=sc.t_final, command=sc.command,
-            disturbance=sc.disturbance), args.repeat)
+            disturbance=sc.disturbance, breakpoints=sc.breakpoints),
+            args.repeat)
         fused, fresp = median_time(
             lambda s=scenario, c=controller: run_fused(s, c), args.repeat)
-        diff = np.abs(np.asarray(fresp.outputs) - np.asarray(resp.outputs[:9])
-                      ).max()
+        diff = np.abs(np.asarray(fresp.outputs[:9])
+                      - np.asarray(resp.outputs[:9])).max()
         assert diff == 0.0, f"fused loop differs by {diff}"
         counts = count_evaluations(loop, scenario)
         cost = per_call_costs(loop, resp)
@@ -234,9 +232,11 @@ def main():
     sc = SCENARIOS["disturbance"]
     ref = closed_loop("ndobc", backend="python", schedule=False)
     wall_ref, rref = median_time(lambda: simulate(
-        loop=ref, t_final=sc.t_final, disturbance=sc.disturbance), 1)
+        loop=ref, t_final=sc.t_final, disturbance=sc.disturbance,
+        breakpoints=sc.breakpoints), 1)
     wall_new, rnew = median_time(lambda: simulate(
-        t_final=sc.t_final, disturbance=sc.disturbance), args.repeat)
+        t_final=sc.t_final, disturbance=sc.disturbance,
+        breakpoints=sc.breakpoints), args.repeat)
     d = np.abs(np.asarray(rnew.outputs) - np.asarray(rref.outputs)).max()
     print(f"\ndisturbance / ndobc: plain-Python reference with python-"
           f"control's iterating interconnect {wall_ref:.2f} s, default "
