@@ -20,12 +20,12 @@ import numpy as np
 from .constants import INPUT_NAMES, STATE_NAMES, THRUST_SWITCH_BETA
 from .errors import EnvelopeError, SimulationError
 from .loop import CONTROLLERS, closed_loop
-from .observer import W_HAT, remark3_initial_state
+from .observer import W_HAT
 from .solvers import DEFAULT_DT, RK4
 from .trim import trim
 
 __all__ = ["simulate", "SimulationError", "EnvelopeError", "time_grid",
-           "DEFAULT_COMMAND", "sample_signal"]
+           "DEFAULT_COMMAND", "sample_signal", "initial_state"]
 
 #: The paper's commands: V = 15,180 ft/s (+120), h = 112,000 ft (+2,000).
 DEFAULT_COMMAND = (15180.0, 112000.0)
@@ -193,8 +193,7 @@ def simulate(controller: str = "ndobc", *, t_final: float = 150.0,
     if x_plant.shape != (7,) or not np.all(np.isfinite(x_plant)):
         raise ValueError(f"x0 must be 7 finite plant states "
                          f"({', '.join(STATE_NAMES)}), got {x_plant}")
-    X0 = x_plant if loop.nstates == 7 else np.concatenate(
-        [x_plant, remark3_initial_state(x_plant)])
+    X0 = initial_state(loop, x_plant)
     kwargs = dict(solve_ivp_kwargs or {})
     if method is RK4:
         kwargs.setdefault("dt", dt)
@@ -217,6 +216,28 @@ def simulate(controller: str = "ndobc", *, t_final: float = 150.0,
                                   ) from None
         raise
     return _with_estimates(resp, loop)
+
+
+def initial_state(loop, x_plant) -> np.ndarray:
+    """Initial state of a loop: the plant at ``x_plant``, observers per
+    Remark 3.
+
+    States are matched by name: ``plant_<s>`` (or ``<s>`` for a bare plant)
+    and any ``<block>_xbar_hat_<s>`` take the plant state ``s``; every
+    other state (estimates of w and of w') starts at zero.  A custom
+    observer that follows this naming gets the Remark-3 start for free.
+    """
+    x = dict(zip(STATE_NAMES, np.asarray(x_plant, dtype=float)))
+    X0 = np.zeros(loop.nstates)
+    for k, label in enumerate(loop.state_labels):
+        for sep in ("_", "."):
+            if label.startswith("plant" + sep) and label[6:] in x:
+                X0[k] = x[label[6:]]
+        if label in x:
+            X0[k] = x[label]
+        elif "xbar_hat_" in label and label.split("xbar_hat_")[-1] in x:
+            X0[k] = x[label.split("xbar_hat_")[-1]]
+    return X0
 
 
 def _with_estimates(resp: ct.TimeResponseData, loop) -> ct.TimeResponseData:

@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
-SHORT = {"fig1_loop.py": ["--t-final", "10"]}
+SHORT = {"fig1_loop.py": ["--t-final", "10"],
+         "custom_observer.py": ["--t-final", "55"]}
 
 
 @pytest.mark.parametrize("script", sorted(p.name for p in EXAMPLES.glob("*.py")))
