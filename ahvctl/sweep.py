@@ -28,6 +28,7 @@ import itertools
 import math
 import os
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -129,7 +130,6 @@ def _one_run(task):
                     if f not in ("scenario", "controller")]
     trace = None
     try:
-        import warnings
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")     # outside-the-box warnings
             resp = run_scenario(sc, controller, t_final=t_final, dt=dt,
