@@ -33,11 +33,12 @@ the thrust branch that beta is on).  The gains are validated: both
 polynomials ``s^3 + c12 s^2 + c11 s + c10`` and
 ``s^4 + c23 s^3 + c22 s^2 + c21 s + c20`` must be Hurwitz (eq. 19).
 
-python-control evaluates static blocks first with every internal input at
-zero, then until the signals settle (three calls per right-hand-side call).
-The block therefore returns zeros when its state inputs are all zero (an
-unphysical V = 0) and reuses its last result when called again with the
-same inputs.
+python-control's own interconnect evaluates static blocks first with every
+internal input at zero, then until the signals settle; the block therefore
+returns zeros when its state inputs are all zero (an unphysical V = 0).  The
+loops of :mod:`ahvctl.loop` are scheduled
+(:class:`~ahvctl.interconnect.ScheduledInterconnect`) and evaluate the
+controller exactly once per right-hand-side call.
 """
 
 from __future__ import annotations
@@ -285,24 +286,18 @@ def controller_system(compensation: str = "full", gains: Gains | None = None,
         c_low, c_high = (np.array(c) for c in _NOMINAL)
         envelope = np.array(ENVELOPE["V"] + ENVELOPE["h"] + ENVELOPE["alpha"])
         no_w_hat = np.zeros(6)
-    # Per run (params dict): validated gains; per call: the last result, as
-    # python-control evaluates a static block up to three times with the
-    # same inputs in one right-hand-side call.
-    state = {"params": None, "key": None}
+    state = {"params": None}      # validated gains, once per run's params
 
     def output(t, x_, u, params):
         if params is not state["params"]:
             gvals = tuple(float(params.get(k, v))
                           for k, v in zip(GAIN_NAMES, defaults))
             _, weights = _law_coefficients(gvals, compensation)   # validates
-            state.update(params=params, gvals=gvals, key=None,
-                         g=np.array(gvals),
+            state.update(params=params, gvals=gvals, g=np.array(gvals),
                          weights=np.array(weights, dtype=float).reshape(-1, 3))
-        key = u.tobytes()
-        if key == state["key"]:
-            return state["out"]
         if u[0] == 0.0 and not u[1:7].any():
-            # python-control's first static pass: internal inputs still 0
+            # python-control's iterating interconnect (schedule=False)
+            # first evaluates static blocks with internal inputs still 0
             return _ZERO_U
         if numba:
             res = kernel(u[:7], u[7:9], u[9:15] if compensated else no_w_hat,
@@ -313,14 +308,11 @@ def controller_system(compensation: str = "full", gains: Gains | None = None,
                 control_law(t, ul[:7], (ul[7], ul[8]),
                             ul[9:15] if compensated else None, state["gvals"],
                             compensation)
-            out = res[:2]
-        else:
-            ul = u.tolist()
-            out = control_law(t, ul[:7], (ul[7], ul[8]),
-                              ul[9:15] if compensated else None,
-                              state["gvals"], compensation)
-        state.update(key=key, out=out)
-        return out
+            return res[:2]
+        ul = u.tolist()
+        return control_law(t, ul[:7], (ul[7], ul[8]),
+                           ul[9:15] if compensated else None, state["gvals"],
+                           compensation)
 
     return ct.nlsys(None, output, name=name, inputs=inputs,
                     outputs=list(INPUT_NAMES), params=gains.as_params())

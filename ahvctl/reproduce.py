@@ -29,7 +29,8 @@ import numpy as np
 
 from .metrics import METRIC_FIELDS, RunMetrics, run_metrics
 from .scenarios import (
-    PAPER_CONTROLLERS, SCENARIOS, run_scenario, true_lumped_disturbance)
+    PAPER_CONTROLLERS, SCENARIOS, run_scenario, true_lumped_disturbance,
+    warm_up)
 from .solvers import DEFAULT_DT
 
 __all__ = ["reproduce", "PAPER_STUDIES", "run_many", "write_metrics",
@@ -43,12 +44,6 @@ def _job(scenario: str, controller: str, t_final, dt):
     t0 = time.perf_counter()
     resp = run_scenario(scenario, controller, t_final=t_final, dt=dt)
     return resp, time.perf_counter() - t0
-
-
-def _warm_up(pairs, dt) -> None:
-    """Load the compiled kernels in this process before it forks workers."""
-    for controller in sorted({c for _, c in pairs}):
-        run_scenario("nominal", controller, t_final=2 * dt, dt=dt)
 
 
 def run_many(pairs, *, t_final=None, dt=DEFAULT_DT, jobs: int | None = None,
@@ -92,7 +87,7 @@ def run_many(pairs, *, t_final=None, dt=DEFAULT_DT, jobs: int | None = None,
             done[pair], wall = _job(*pair, t_final, dt)
             report(pair, wall)
     else:
-        _warm_up(pairs, dt)
+        warm_up({c for _, c in pairs}, dt)
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             futures = {pool.submit(_job, *pair, t_final, dt): pair
                        for pair in pairs}

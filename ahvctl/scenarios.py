@@ -30,7 +30,8 @@ from .simulate import DEFAULT_COMMAND, simulate
 from .solvers import DEFAULT_DT
 
 __all__ = ["Scenario", "SCENARIOS", "get_scenario", "run_scenario",
-           "paper_disturbance", "true_lumped_disturbance", "PAPER_CONTROLLERS"]
+           "paper_disturbance", "true_lumped_disturbance", "PAPER_CONTROLLERS",
+           "warm_up"]
 
 #: The two controllers every paper scenario compares.
 PAPER_CONTROLLERS = ("ndobc", "baseline")
@@ -142,6 +143,13 @@ def run_scenario(scenario: str | Scenario, controller: str = "ndobc", *,
     return simulate(controller, t_final=sc.t_final if t_final is None
                     else t_final, dt=dt, command=sc.command,
                     disturbance=sc.disturbance, **kwargs)
+
+
+def warm_up(controllers, dt: float = DEFAULT_DT) -> None:
+    """Load the compiled kernels in this process (e.g. before it forks
+    worker processes, which then inherit them)."""
+    for controller in sorted(set(controllers)):
+        run_scenario("nominal", controller, t_final=2 * dt, dt=dt)
 
 
 def true_lumped_disturbance(resp, perturbations=None, disturbance=None

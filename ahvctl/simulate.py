@@ -3,9 +3,11 @@
 :func:`simulate` builds (or takes) a Fig. 1 loop, starts the plant at the
 nominal trim and the observer per Remark 3, and integrates with the
 fixed-step :class:`~ahvctl.solvers.RK4` (dt = 0.01 s by default; both the
-step and the method stay selectable).  Commands and disturbances are
-sampled on the output grid and passed as the loop's inputs ``yr_V, yr_h,
-d1..d6``; python-control interpolates them linearly between grid points.
+step and the method stay selectable), splitting steps at the thrust-branch
+switch and at declared disturbance jumps.  Commands and disturbances are
+sampled (on the output grid, plus points around each jump) and passed as
+the loop's inputs ``yr_V, yr_h, d1..d6``; python-control interpolates them
+linearly between samples.
 """
 
 from __future__ import annotations
@@ -198,10 +200,10 @@ def simulate(controller: str = "ndobc", *, t_final: float = 150.0,
     if method is RK4:
         kwargs.setdefault("dt", dt)
         if resolve_switches:
-            k = next(i for i, n in enumerate(loop.state_labels)
-                     if n in ("beta", "plant_beta", "plant.beta"))
-            kwargs["switches"] = [
-                lambda t, y, k=k: y[k] - THRUST_SWITCH_BETA] + [
+            k = _plant_state_index(loop.state_labels, "beta")
+            kwargs["switches"] = (
+                [] if k is None else
+                [lambda t, y, k=k: y[k] - THRUST_SWITCH_BETA]) + [
                 lambda t, y, tj=tj: t - tj for tj in jumps]
     try:
         resp = ct.input_output_response(
@@ -218,6 +220,25 @@ def simulate(controller: str = "ndobc", *, t_final: float = 150.0,
     return _with_estimates(resp, loop)
 
 
+def _plant_state(label: str) -> str | None:
+    """The plant state a loop state label stands for (Remark-3 naming).
+
+    ``plant_<s>`` / ``plant.<s>`` / ``<s>`` is the plant state ``s``; any
+    ``<block>_xbar_hat_<s>`` is an observer's estimate of it.
+    """
+    for name in (label, label[6:] if label[:6] in ("plant_", "plant.") else "",
+                 label.split("xbar_hat_")[-1] if "xbar_hat_" in label else ""):
+        if name in STATE_NAMES:
+            return name
+    return None
+
+
+def _plant_state_index(labels, name: str) -> int | None:
+    """Index of the loop state holding the plant's ``name`` (not estimates)."""
+    return next((k for k, lb in enumerate(labels)
+                 if "xbar_hat_" not in lb and _plant_state(lb) == name), None)
+
+
 def initial_state(loop, x_plant) -> np.ndarray:
     """Initial state of a loop: the plant at ``x_plant``, observers per
     Remark 3.
@@ -228,16 +249,7 @@ def initial_state(loop, x_plant) -> np.ndarray:
     observer that follows this naming gets the Remark-3 start for free.
     """
     x = dict(zip(STATE_NAMES, np.asarray(x_plant, dtype=float)))
-    X0 = np.zeros(loop.nstates)
-    for k, label in enumerate(loop.state_labels):
-        for sep in ("_", "."):
-            if label.startswith("plant" + sep) and label[6:] in x:
-                X0[k] = x[label[6:]]
-        if label in x:
-            X0[k] = x[label]
-        elif "xbar_hat_" in label and label.split("xbar_hat_")[-1] in x:
-            X0[k] = x[label.split("xbar_hat_")[-1]]
-    return X0
+    return np.array([x.get(_plant_state(lb), 0.0) for lb in loop.state_labels])
 
 
 def _with_estimates(resp: ct.TimeResponseData, loop) -> ct.TimeResponseData:

@@ -38,7 +38,7 @@ import numpy as np
 from .constants import PAPER_PERTURBATION_BOUND, PERTURBATION_NAMES
 from .errors import EnvelopeError, SimulationError, SingularDecouplingError
 from .metrics import METRIC_FIELDS, run_metrics
-from .scenarios import get_scenario, run_scenario
+from .scenarios import get_scenario, run_scenario, warm_up
 from .solvers import DEFAULT_DT
 
 __all__ = ["box_corners", "box_samples", "SweepResult", "run_sweep",
@@ -227,8 +227,7 @@ def run_sweep(deltas: np.ndarray, controllers: Sequence[str] = (
             for k, task in enumerate(tasks):
                 collect(k, _one_run(task))
         else:
-            from .reproduce import _warm_up
-            _warm_up([(scenario, c) for c in controllers], dt)
+            warm_up(controllers, dt)
             with ProcessPoolExecutor(max_workers=jobs) as pool:
                 # chunks keep the per-task overhead small, order is kept
                 for k, out in enumerate(pool.map(
