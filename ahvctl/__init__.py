@@ -37,36 +37,36 @@ cli           the ``ahvctl`` command
 ============  ==================================================
 """
 
-from .actuators import ActuatorLimits, SensorNoise
+from .blocks.actuators import ActuatorLimits, SensorNoise
 from .constants import (
     CRUISE, DISTURBANCE_NAMES, INPUT_NAMES, NOMINAL, OUTPUT_NAMES,
     PERTURBATION_NAMES, STATE_NAMES,
 )
-from .controllers import Gains, check_gains, controller_system
+from .blocks.controllers import Gains, check_gains, controller_system
 from .errors import (
     EnvelopeError, HurwitzError, ScheduleFallbackWarning, SimulationError,
     SingularDecouplingError, TrimError,
 )
-from .linear import (
+from .analysis.linear import (
     closed_loop_linearization, controllability_rank, dc_gains, eigenvalue_table,
     eq23_residuals, linearize_scaled, name_modes, open_loop_linearization,
     reference_model,
 )
-from .interconnect import ScheduledInterconnect, declare_feedthrough, scheduled
-from .loop import closed_loop, loop_with_estimate_input
-from .metrics import RunMetrics, run_metrics
-from .model import equations_of_motion, symbolic_model
-from .observer import observer_system, remark3_initial_state
-from .plant import plant_system
-from .scenarios import SCENARIOS, Scenario, get_scenario, run_scenario
-from .batch import BatchResult, simulate_batch
-from .sampled import (
+from .tools.interconnect import ScheduledInterconnect, declare_feedthrough, scheduled
+from .sim.loop import closed_loop, loop_with_estimate_input
+from .sim.metrics import RunMetrics, run_metrics
+from .model.equations import equations_of_motion, symbolic_model
+from .blocks.observer import observer_system, remark3_initial_state
+from .blocks.plant import plant_system
+from .sim.scenarios import SCENARIOS, Scenario, get_scenario, run_scenario
+from .sim.batch import BatchResult, simulate_batch
+from .sim.sampled import (
     SampledLoop, discrete_controller_system, discrete_observer_system,
     sampled_loop, simulate_sampled,
 )
-from .simulate import simulate
-from .solvers import RK4
-from .trim import Trim, trim
+from .sim.simulate import simulate
+from .tools.solvers import RK4
+from .blocks.trim import Trim, trim
 
 __version__ = "0.1.0"
 
@@ -77,7 +77,7 @@ _LAZY = {"classify_disturbance", "disturbance_relative_degree",
 
 def __getattr__(name):
     if name in _LAZY:
-        from . import lie
+        from .tools import lie
         return getattr(lie, name)
     raise AttributeError(f"module 'ahvctl' has no attribute {name!r}")
 

@@ -42,7 +42,12 @@ from pathlib import Path
 import numpy as np
 
 from .constants import (
-    CRUISE, DEFAULT_DT, INPUT_NAMES, INPUT_UNITS, STATE_NAMES, W_HAT,
+    CRUISE,
+    DEFAULT_DT,
+    INPUT_NAMES,
+    INPUT_UNITS,
+    STATE_NAMES,
+    W_HAT,
 )
 
 __all__ = ["build_parser", "main"]
@@ -92,7 +97,7 @@ _nonnegative_int = _int_at_least(0)
 
 
 def _controller_list(text: str) -> list[str]:
-    from .loop import CONTROLLERS
+    from .sim.loop import CONTROLLERS
 
     names = [n.strip() for n in text.split(",") if n.strip()]
     bad = [n for n in names if n not in CONTROLLERS]
@@ -145,7 +150,7 @@ def _sampling_options(args, t_final: float | None = None) -> dict:
                              "discrete blocks of the sampled-data loop: give "
                              "--sample-time TS too")
         return {}
-    from .sampled import check_sample_time
+    from .sim.sampled import check_sample_time
     check_sample_time(args.sample_time, args.dt, t_final)
     return {"sample_time": args.sample_time,
             "observer": args.observer or "implicit",
@@ -154,7 +159,7 @@ def _sampling_options(args, t_final: float | None = None) -> dict:
 
 def _loop_options(args) -> dict:
     """``actuators=``, ``sensors=`` for simulate() from the CLI options."""
-    from .actuators import ActuatorLimits, SensorNoise
+    from .blocks.actuators import ActuatorLimits, SensorNoise
     return {"actuators": ActuatorLimits() if args.actuators == "limited"
             else None,
             "sensors": None if args.noise_seed is None
@@ -185,8 +190,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="open-loop linearisation at trim: A, B, modes")
     _add_flight_condition(p)
 
-    from .loop import CONTROLLERS
-    from .scenarios import SCENARIOS
+    from .sim.loop import CONTROLLERS
+    from .sim.scenarios import SCENARIOS
 
     p = sub.add_parser("reproduce",
                        help="the paper's six runs: Figs. 2-4, observer "
@@ -300,7 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_trim(args) -> int:
-    from .trim import trim
+    from .blocks.trim import trim
 
     tp = trim(args.V, args.h)
     if args.json:
@@ -319,8 +324,12 @@ def _cmd_trim(args) -> int:
 
 
 def _cmd_linearize(args) -> int:
-    from .linear import controllability_rank, name_modes, open_loop_linearization
-    from .trim import trim
+    from .analysis.linear import (
+        controllability_rank,
+        name_modes,
+        open_loop_linearization,
+    )
+    from .blocks.trim import trim
 
     lin = open_loop_linearization(trim(args.V, args.h))
     iu = [lin.input_labels.index(n) for n in INPUT_NAMES]
@@ -351,9 +360,9 @@ def _cmd_linearize(args) -> int:
 
 
 def _cmd_reproduce(args) -> int:
-    from .reproduce import PAPER_STUDIES, metrics_table, reproduce
-    from .scenarios import SCENARIOS
-    from .simulate import time_grid
+    from .sim.scenarios import SCENARIOS
+    from .sim.prepare import time_grid
+    from .studies.reproduce import PAPER_STUDIES, metrics_table, reproduce
 
     for name in PAPER_STUDIES:      # check the grid before running anything
         time_grid(args.t_final or SCENARIOS[name].t_final, args.dt)
@@ -380,9 +389,9 @@ CSV_COLUMNS = ("time",) + STATE_NAMES + INPUT_NAMES + W_HAT + (
 
 
 def _cmd_simulate(args) -> int:
-    from .metrics import run_metrics
-    from .scenarios import get_scenario, run_scenario
-    from .simulate import time_grid
+    from .sim.metrics import run_metrics
+    from .sim.scenarios import get_scenario, run_scenario
+    from .sim.prepare import time_grid
 
     sc = get_scenario(args.scenario)
     time_grid(args.t_final or sc.t_final, args.dt)
@@ -399,7 +408,7 @@ def _cmd_simulate(args) -> int:
     if args.plot:
         import matplotlib
         matplotlib.use("Agg")
-        from .plots import response_figure
+        from .studies.plots import response_figure
         response_figure(resp, sc.command,
                         f"{sc.title}: {args.controller}").savefig(args.plot,
                                                                   dpi=110)
@@ -412,9 +421,13 @@ def _cmd_simulate(args) -> int:
 
 
 def _cmd_margins(args) -> int:
-    from .actuators import ActuatorLimits
-    from .margins import GUIDELINE, LINEAR_CONTROLLERS, margins_figure, \
-        margins_table
+    from .analysis.margins import (
+        GUIDELINE,
+        LINEAR_CONTROLLERS,
+        margins_figure,
+        margins_table,
+    )
+    from .blocks.actuators import ActuatorLimits
 
     ctrls = [c.strip() for c in args.controller.split(",") if c.strip()]
     bad = [c for c in ctrls if c not in LINEAR_CONTROLLERS]
@@ -453,7 +466,7 @@ def _cmd_margins(args) -> int:
 
 
 def _cmd_ablation(args) -> int:
-    from .ablation import run_ablation
+    from .studies.ablation import run_ablation
 
     rows = run_ablation(args.out, args.controllers, t_final=args.t_final,
                         dt=args.dt, jobs=args.jobs)
@@ -469,7 +482,7 @@ def _cmd_ablation(args) -> int:
 
 
 def _cmd_montecarlo(args) -> int:
-    from .montecarlo import run_montecarlo
+    from .studies.montecarlo import run_montecarlo
 
     t0 = time.perf_counter()
     n = args.samples * len(args.controllers)
@@ -499,10 +512,16 @@ def _cmd_montecarlo(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .simulate import time_grid
-    from .sweep import (
-        box_corners, box_samples, load_sweep, run_sweep_study, summary_table,
-        sweep_figures, text_progress)
+    from .sim.prepare import time_grid
+    from .studies.sweep import (
+        box_corners,
+        box_samples,
+        load_sweep,
+        run_sweep_study,
+        summary_table,
+        sweep_figures,
+        text_progress,
+    )
 
     out = Path(args.out)
     if args.plots_only:
@@ -567,7 +586,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``ahvctl`` console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    from .studies import StudyInterrupted
+    from .tools.runner import StudyInterrupted
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("default")

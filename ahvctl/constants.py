@@ -21,6 +21,8 @@ from __future__ import annotations
 
 from types import MappingProxyType
 
+from .tools.decoupling import SINGULAR_RTOL
+
 __all__ = [
     "COMMAND_NAMES",
     "CRUISE",
@@ -138,10 +140,9 @@ ENVELOPE = MappingProxyType({
 })
 
 #: The decoupling matrix A(x) counts as singular where
-#: ``|det A| <= SINGULAR_RTOL * prod_i ||A_i||_2`` (rows A_i): ahvctl's choice,
-#: used by the control law and by the symbolic relative-degree check alike
-#: (:func:`ahvctl.model.decoupling_singular`).
-SINGULAR_RTOL = 1e-10
+#: ``|det A| <= SINGULAR_RTOL * prod_i ||A_i||_2`` (rows A_i); defined with
+#: :func:`ahvctl.tools.decoupling.decoupling_singular`.
+#: (``SINGULAR_RTOL`` is imported at the top of this module.)
 
 # --------------------------------------------------------------------------
 # The paper's design, [SPEC] §3-4 / [YLSG13] Section V

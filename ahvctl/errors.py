@@ -1,7 +1,7 @@
 """Exceptions and warnings of ahvctl, in one place.
 
-The modules that raise them re-export them (``ahvctl.controllers.
-HurwitzError``, ``ahvctl.trim.TrimError``, ...); importing this module
+The modules that raise them re-export them (``ahvctl.blocks.controllers.
+HurwitzError``, ``ahvctl.blocks.trim.TrimError``, ...); importing this module
 needs nothing but the standard library.
 """
 
@@ -49,7 +49,7 @@ class TrimError(ValueError):
 
 class ScheduleFallbackWarning(UserWarning):
     """A scheduled interconnect could not prove an evaluation order and uses
-    python-control's own iteration (see :mod:`ahvctl.interconnect`)."""
+    python-control's own iteration (see :mod:`ahvctl.tools.interconnect`)."""
 
 
 def check_choice(kind: str, value, valid):

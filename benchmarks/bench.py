@@ -27,16 +27,15 @@ import sys
 import tempfile
 import time
 
-
 import control as ct
 import numpy as np
 
-from ahvctl.codegen import compiled
-from ahvctl.controllers import Gains, _law_coefficients
-from ahvctl.loop import closed_loop
-from ahvctl.observer import _gains
-from ahvctl.scenarios import SCENARIOS, run_scenario
-from ahvctl.simulate import simulate
+from ahvctl.blocks.controllers import Gains, _law_coefficients
+from ahvctl.blocks.observer import _gains
+from ahvctl.model.codegen import compiled
+from ahvctl.sim.loop import closed_loop
+from ahvctl.sim.scenarios import SCENARIOS, run_scenario
+from ahvctl.sim.simulate import simulate
 
 RUNS = [(s, c) for s in ("disturbance", "case1", "case2")
         for c in ("ndobc", "baseline")]
@@ -90,8 +89,8 @@ def fused_loop(controller: str, perturbations) -> ct.NonlinearIOSystem:
     def out(t, X, U, params):
         return np.concatenate([X[:7], law(X, U)])
 
+    from ahvctl.blocks.observer import NDO_STATES
     from ahvctl.constants import INPUT_NAMES, STATE_NAMES
-    from ahvctl.observer import NDO_STATES
     states = [f"plant_{n}" for n in STATE_NAMES] + (
         [f"ndo_{n}" for n in NDO_STATES] if observer else [])
     return ct.nlsys(rhs, out, states=states, inputs=8,
@@ -273,9 +272,9 @@ def batch_numbers(runs, repeat):
     """One 150 s run on the batch engine against simulate(), Monte Carlo
     runs per second on one core, and the 384-run corner sweep (100 s) with
     either engine."""
-    from ahvctl.batch import simulate_batch
     from ahvctl.constants import PERTURBATION_NAMES
     from ahvctl.model import perturbation_dict
+    from ahvctl.sim.batch import simulate_batch
 
     print(f"\n{'batch engine':24s} {'simulate':>9s} {'batch':>9s} "
           f"{'ratio':>6s}  (150 s runs, one core; same trajectories)")
@@ -298,7 +297,7 @@ def batch_numbers(runs, repeat):
 def montecarlo_rate(n=40):
     """Runs per second of ``ahvctl montecarlo``'s tasks (100 s, commands
     only, the first n samples of seed 0) in this process: one core."""
-    from ahvctl.montecarlo import _task, sample_perturbations
+    from ahvctl.studies.montecarlo import _task, sample_perturbations
 
     P = sample_perturbations(n, seed=0)
     total = 0.0
@@ -316,7 +315,7 @@ def montecarlo_rate(n=40):
 
 def sweep_numbers():
     """The 384-run corner sweep (100 s) with either engine."""
-    from ahvctl.sweep import box_corners, run_sweep
+    from ahvctl.studies.sweep import box_corners, run_sweep
 
     corners = box_corners()
     for engine in ("batch", "interconnect"):

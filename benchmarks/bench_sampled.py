@@ -21,7 +21,7 @@ import argparse
 import statistics
 import time
 
-from ahvctl.scenarios import run_scenario
+from ahvctl.sim.scenarios import run_scenario
 
 STUDIES = ("disturbance", "case1", "case2")
 OBSERVERS = ("implicit", "explicit", "continuous")

@@ -28,7 +28,7 @@ import sys
 import numpy as np
 
 import ahvctl
-from ahvctl.scenarios import SCENARIOS, run_scenario
+from ahvctl.sim.scenarios import SCENARIOS, run_scenario
 
 
 def _add(out: dict, key: str, resp) -> None:

@@ -69,8 +69,8 @@ HYPOTHESES = [
 def run(item):
     label, h = item
     from ahvctl import model
-    from ahvctl.scenarios import run_scenario
-    from ahvctl.trim import trim
+    from ahvctl.blocks.trim import trim
+    from ahvctl.sim.scenarios import run_scenario
 
     if "engine" in h:          # the design's and the plant's constants
         zeta, wn = h["engine"]

@@ -26,13 +26,18 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import ahvctl
-from ahvctl.codegen import compiled
 from ahvctl.constants import (
-    COMMAND_NAMES, DISTURBANCE_NAMES, INPUT_NAMES, STATE_NAMES, W_HAT,
-    XBAR_HAT, XBAR_INDEX,
+    COMMAND_NAMES,
+    DISTURBANCE_NAMES,
+    INPUT_NAMES,
+    STATE_NAMES,
+    W_HAT,
+    XBAR_HAT,
+    XBAR_INDEX,
 )
 from ahvctl.model import branch_constants, branch_index
-from ahvctl.scenarios import SCENARIOS
+from ahvctl.model.codegen import compiled
+from ahvctl.sim.scenarios import SCENARIOS
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--t-final", type=float, default=150.0)

@@ -2,7 +2,7 @@
 
 A digital controller samples the state every Ts seconds and holds its
 commands in between.  This script runs the sampled-data loop of
-``ahvctl.sampled`` (discrete controller and NDO, zero-order hold,
+``ahvctl.sim.sampled`` (discrete controller and NDO, zero-order hold,
 continuous plant) with three observers:
 
 * ``explicit``: forward Euler of eq. (15), the textbook discretisation;
@@ -38,7 +38,7 @@ import numpy as np
 from ahvctl import SensorNoise
 from ahvctl.constants import NDO_L, W_HAT
 from ahvctl.errors import SimulationError, SingularDecouplingError
-from ahvctl.scenarios import SCENARIOS, run_scenario, true_lumped_disturbance
+from ahvctl.sim.scenarios import SCENARIOS, run_scenario, true_lumped_disturbance
 
 OBSERVERS = ("explicit", "implicit", "continuous")
 SAMPLE_TIMES = (0.001, 0.005, 0.01, 0.02, 0.05)

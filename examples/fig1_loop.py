@@ -21,10 +21,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import ahvctl
+from ahvctl.analysis.linear import lumped_disturbance_map
 from ahvctl.constants import DEFAULT_COMMAND
-from ahvctl.linear import lumped_disturbance_map
-from ahvctl.loop import DIAGRAM, closed_loop
-from ahvctl.simulate import simulate
+from ahvctl.sim.loop import DIAGRAM, closed_loop
+from ahvctl.sim.simulate import simulate
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--t-final", type=float, default=60.0)

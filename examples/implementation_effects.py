@@ -32,8 +32,8 @@ import numpy as np
 
 from ahvctl import ActuatorLimits, SensorNoise
 from ahvctl.errors import SimulationError, SingularDecouplingError
-from ahvctl.metrics import run_metrics
-from ahvctl.scenarios import SCENARIOS, run_scenario, warm_up
+from ahvctl.sim.metrics import run_metrics
+from ahvctl.sim.scenarios import SCENARIOS, run_scenario, warm_up
 
 STUDIES = ("disturbance", "case1", "case2")
 HARD = ActuatorLimits(delta_e_max=math.radians(10.0),

@@ -23,9 +23,14 @@ Run:  python examples/linear_analysis.py
 import numpy as np
 
 import ahvctl
+from ahvctl.analysis.linear import (
+    dc_gains,
+    eigenvalue_table,
+    eq23_residuals,
+    name_modes,
+)
+from ahvctl.blocks.controllers import Gains, check_gains
 from ahvctl.constants import DEFAULT_COMMAND
-from ahvctl.controllers import Gains, check_gains
-from ahvctl.linear import dc_gains, eigenvalue_table, eq23_residuals, name_modes
 
 tp = ahvctl.trim()
 print(f"Trim: alpha = {tp.states['alpha']:.6f} rad, beta = "

@@ -5,7 +5,7 @@ loop has no linear margins.  This script measures margins on the nonlinear
 Fig. 1 loop instead: a gain, or a pure delay (6th-order Pade), on the
 deviation of one plant input from trim, found by bisection as the value at
 which the response to a small command step (V +1 ft/s, h +10 ft) stops
-dying out (ahvctl.margins.simulated_gain_margin / simulated_delay_margin).
+dying out (ahvctl.analysis.margins.simulated_gain_margin / simulated_delay_margin).
 For the baseline these equal the linear margins of `ahvctl margins`
 (tests/test_margins.py checks it); for NDOBC the result depends on what the
 NDO reads: the plant's actual inputs (then a gain or delay at the input is
@@ -20,7 +20,7 @@ import math
 import os
 from concurrent.futures import ProcessPoolExecutor
 
-from ahvctl.margins import simulated_delay_margin, simulated_gain_margin
+from ahvctl.analysis.margins import simulated_delay_margin, simulated_gain_margin
 
 CASES = [("baseline", "actual"), ("ndobc", "actual"), ("ndobc", "command")]
 

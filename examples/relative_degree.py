@@ -9,7 +9,7 @@ control can act against it, so plain input-channel cancellation (the
 
 This script classifies the paper's illustrative pair (eq. 10) and the AHV
 model itself, computing everything from the sympy models with
-``ahvctl.lie``; the decoupling matrix is checked at the Mach 15 trim.
+``ahvctl.tools.lie``; the decoupling matrix is checked at the Mach 15 trim.
 
 Run:  python examples/relative_degree.py
 """
@@ -18,7 +18,7 @@ import numpy as np
 import sympy as sp
 
 import ahvctl
-from ahvctl import lie
+from ahvctl.tools import lie
 
 # --- The paper's eq. (10) pair ------------------------------------------
 x1, x2 = sp.symbols("x1 x2", real=True)

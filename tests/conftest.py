@@ -10,11 +10,11 @@ matplotlib.use("Agg")   # examples and plots run headless
 
 @pytest.fixture(scope="session")
 def nominal_trim():
-    from ahvctl.trim import trim
+    from ahvctl.blocks.trim import trim
     return trim()
 
 
 @pytest.fixture(scope="session")
 def cm():
-    from ahvctl.codegen import compiled
+    from ahvctl.model.codegen import compiled
     return compiled()

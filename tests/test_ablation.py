@@ -9,9 +9,14 @@ import math
 import numpy as np
 import pytest
 
-from ahvctl.ablation import COMPONENTS, component_scenario, predict, run_ablation
 from ahvctl.cli import main
-from ahvctl.scenarios import paper_disturbance
+from ahvctl.sim.scenarios import paper_disturbance
+from ahvctl.studies.ablation import (
+    COMPONENTS,
+    component_scenario,
+    predict,
+    run_ablation,
+)
 
 
 @pytest.fixture(scope="module")
@@ -69,8 +74,8 @@ def test_bad_input():
 
 
 def test_prediction_is_zero_frequency_gain_for_constants():
-    from ahvctl.linear import dc_gains
-    from ahvctl.trim import trim
+    from ahvctl.analysis.linear import dc_gains
+    from ahvctl.blocks.trim import trim
     g = dc_gains("full", trim(15180.0, 112000.0))["uncompensated"]
     c = COMPONENTS["d3"]
     assert predict("d3", "baseline")[1] == pytest.approx(

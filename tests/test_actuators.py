@@ -17,23 +17,32 @@ import control as ct
 import numpy as np
 import pytest
 
-from ahvctl.actuators import (
-    MEASURED, ActuatorLimits, BandLimitedNoise, SensorNoise, elevator_system,
-    engine_limit_system, sensor_system,
+from ahvctl.analysis.linear import eigenvalue_table
+from ahvctl.blocks.actuators import (
+    MEASURED,
+    ActuatorLimits,
+    BandLimitedNoise,
+    SensorNoise,
+    elevator_system,
+    engine_limit_system,
+    sensor_system,
 )
+from ahvctl.blocks.controllers import controller_system
+from ahvctl.blocks.observer import observer_system
+from ahvctl.blocks.plant import plant_system
 from ahvctl.cli import main
 from ahvctl.constants import (
-    COMMAND_NAMES, DISTURBANCE_NAMES, INPUT_NAMES, NDO_STATES, STATE_NAMES,
+    COMMAND_NAMES,
+    DISTURBANCE_NAMES,
+    INPUT_NAMES,
+    NDO_STATES,
+    STATE_NAMES,
 )
-from ahvctl.controllers import controller_system
-from ahvctl.linear import eigenvalue_table
-from ahvctl.loop import closed_loop
-from ahvctl.metrics import run_metrics
-from ahvctl.observer import observer_system
-from ahvctl.plant import plant_system
-from ahvctl.scenarios import SCENARIOS, paper_disturbance, run_scenario
-from ahvctl.simulate import simulate
-from ahvctl.solvers import RK4
+from ahvctl.sim.loop import closed_loop
+from ahvctl.sim.metrics import run_metrics
+from ahvctl.sim.scenarios import SCENARIOS, paper_disturbance, run_scenario
+from ahvctl.sim.simulate import simulate
+from ahvctl.tools.solvers import RK4
 
 #: Limits tight enough that a short run hits all three (the trim, delta_e =
 #: -0.0069 rad and beta = 0.176, lies inside them).

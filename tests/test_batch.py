@@ -15,12 +15,12 @@ import warnings
 import numpy as np
 import pytest
 
-from ahvctl.actuators import ActuatorLimits, SensorNoise
-from ahvctl.batch import simulate_batch
+from ahvctl.blocks.actuators import ActuatorLimits, SensorNoise
 from ahvctl.constants import PERTURBATION_NAMES
 from ahvctl.errors import SimulationError, SingularDecouplingError
-from ahvctl.scenarios import Scenario, paper_disturbance, run_scenario
-from ahvctl.sweep import box_corners, run_sweep
+from ahvctl.sim.batch import simulate_batch
+from ahvctl.sim.scenarios import Scenario, paper_disturbance, run_scenario
+from ahvctl.studies.sweep import box_corners, run_sweep
 
 
 def early_disturbance(T):
@@ -141,7 +141,7 @@ def test_batch_bad_input(args, match):
 
 
 def test_batch_result_response_feeds_the_metrics():
-    from ahvctl.metrics import run_metrics
+    from ahvctl.sim.metrics import run_metrics
     b = simulate_batch(EARLY, "ndobc", SAMPLES[:1], t_final=4.0)
     r = run_scenario(EARLY, "ndobc", t_final=4.0)
     ma = run_metrics(b.response(0), EARLY.command)
@@ -155,7 +155,7 @@ def test_batch_result_response_feeds_the_metrics():
 def test_batch_result_view_is_the_response(kw):
     """BatchResult.view gives response()'s outputs by name (and stacked),
     without a TimeResponseData; the Monte Carlo rows come from it."""
-    from ahvctl.metrics import run_metrics
+    from ahvctl.sim.metrics import run_metrics
     b = simulate_batch(EARLY, "ndobc", SAMPLES[:2], t_final=4.0, **kw)
     for i in range(2):
         r, v = b.response(i), b.view(i)
@@ -186,7 +186,7 @@ def test_run_tasks_window(monkeypatch, window):
     """run_tasks submits a few tasks per worker at a time (the batch
     engine's studies hold one run per task); every task is delivered once,
     and after a worker's death the tasks not yet submitted still run."""
-    from ahvctl import studies
+    from ahvctl.tools import runner as studies
     monkeypatch.setattr(studies, "_WINDOW_PER_WORKER", window)
     tasks = [f"t{k}" for k in range(30)]
     tasks[13] = "die"

@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from ahvctl import codegen, model
+from ahvctl import model
+from ahvctl.model import codegen
 
 # Chain structure of z: (index in z, index of its derivative in the flat
 # output): h1 -> Lf h1 -> Lf^2 h1 -> B1 ; h2 -> ... -> Lf^3 h2 -> B2

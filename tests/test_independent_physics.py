@@ -16,10 +16,10 @@ import math
 import numpy as np
 import pytest
 
-from ahvctl.codegen import compiled
+from ahvctl.blocks.observer import observer_system, remark3_initial_state
+from ahvctl.blocks.plant import plant_system
 from ahvctl.model import constants_vector
-from ahvctl.observer import observer_system, remark3_initial_state
-from ahvctl.plant import plant_system
+from ahvctl.model.codegen import compiled
 
 # --------------------------------------------------------------------------
 # SPEC §1, typed in
@@ -367,13 +367,17 @@ def test_observer_at_remark3_start_is_the_nominal_model(backend):
 def test_full_horizon_claims_and_offsets():
     """The six 150 s runs (~6 s on two cores): every verdict holds, and the
     measured offsets are the predicted ones."""
-    from ahvctl.controllers import Gains
-    from ahvctl.linear import dc_gains, eq23_matrices
+    from ahvctl.analysis.linear import dc_gains, eq23_matrices
+    from ahvctl.blocks.controllers import Gains
+    from ahvctl.blocks.trim import trim
     from ahvctl.model import lumped_disturbance
-    from ahvctl.reproduce import (
-        PAPER_STUDIES, claim_verdicts, measure_claims, run_many)
-    from ahvctl.scenarios import PAPER_CONTROLLERS, SCENARIOS
-    from ahvctl.trim import trim
+    from ahvctl.sim.scenarios import PAPER_CONTROLLERS, SCENARIOS
+    from ahvctl.studies.reproduce import (
+        PAPER_STUDIES,
+        claim_verdicts,
+        measure_claims,
+        run_many,
+    )
 
     runs = run_many([(s, c) for s in PAPER_STUDIES for c in PAPER_CONTROLLERS],
                     jobs=2, progress=None)

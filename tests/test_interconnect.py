@@ -17,15 +17,19 @@ import control as ct
 import numpy as np
 import pytest
 
+from ahvctl.blocks.observer import remark3_initial_state
 from ahvctl.constants import DISTURBANCE_NAMES, STATE_NAMES
 from ahvctl.errors import ScheduleFallbackWarning
-from ahvctl.interconnect import (
-    CHECKED_PYTHON_CONTROL, ScheduledInterconnect, check_internals,
-    declare_feedthrough, feedthrough, scheduled,
+from ahvctl.sim.loop import closed_loop
+from ahvctl.tools.interconnect import (
+    CHECKED_PYTHON_CONTROL,
+    ScheduledInterconnect,
+    check_internals,
+    declare_feedthrough,
+    feedthrough,
+    scheduled,
 )
-from ahvctl.loop import closed_loop
-from ahvctl.observer import remark3_initial_state
-from ahvctl.solvers import RK4
+from ahvctl.tools.solvers import RK4
 
 T = np.linspace(0.0, 5.0, 501)
 

@@ -1,4 +1,4 @@
-"""Tests for ahvctl.lie (Lie derivatives, relative degrees, Definition 1/2).
+"""Tests for ahvctl.tools.lie (Lie derivatives, relative degrees, Definition 1/2).
 
 Expected values are computed by hand (or numerically, for the finite
 difference check), never from the code under test.
@@ -13,7 +13,7 @@ import pytest
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from ahvctl.lie import (
+from ahvctl.tools.lie import (
     DisturbanceClass,
     InputRelativeDegree,
     SingularDecouplingError,
@@ -325,7 +325,7 @@ def test_seven_state_model_needs_no_simplify(monkeypatch):
     """The relative degrees of a 7-state AHV-like model are decided with
     expand alone (simplify, slow on models of this size, is never called
     unless asked for) -- and they are right: (3, 4)."""
-    import ahvctl.lie as lie_module
+    import ahvctl.tools.lie as lie_module
 
     calls = []
 

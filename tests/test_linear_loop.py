@@ -5,10 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ahvctl.controllers import Gains, HurwitzError, check_gains
-from ahvctl.linear import (
-    closed_loop_linearization, dc_gains, eigenvalue_table, eq23_matrices,
-    eq23_residuals, lumped_disturbance_map)
+from ahvctl.analysis.linear import (
+    closed_loop_linearization,
+    dc_gains,
+    eigenvalue_table,
+    eq23_matrices,
+    eq23_residuals,
+    lumped_disturbance_map,
+)
+from ahvctl.blocks.controllers import Gains, HurwitzError, check_gains
 
 
 def test_baseline_eigenvalues_are_the_polynomial_roots():

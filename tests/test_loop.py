@@ -14,13 +14,18 @@ import control as ct
 import numpy as np
 import pytest
 
-from ahvctl.controllers import Gains, HurwitzError, control_law, controller_system
-from ahvctl.lie import SingularDecouplingError
-from ahvctl.linear import lumped_disturbance_map, reference_model
-from ahvctl.loop import DIAGRAM, closed_loop
-from ahvctl.observer import NDO_STATES, observer_system, remark3_initial_state
+from ahvctl.analysis.linear import lumped_disturbance_map, reference_model
+from ahvctl.blocks.controllers import (
+    Gains,
+    HurwitzError,
+    control_law,
+    controller_system,
+)
+from ahvctl.blocks.observer import NDO_STATES, observer_system, remark3_initial_state
 from ahvctl.errors import EnvelopeError, SimulationError
-from ahvctl.simulate import simulate
+from ahvctl.sim.loop import DIAGRAM, closed_loop
+from ahvctl.sim.simulate import simulate
+from ahvctl.tools.lie import SingularDecouplingError
 
 #: The paper's disturbance magnitudes (SPEC §6), one channel at a time.
 PAPER_D = (-5.0, 0.001, 30.0, 0.05, 0.2, 0.5)
@@ -78,7 +83,7 @@ def test_plant_perturbations_do_not_leak(nominal_trim):
     ndo_ref = observer_system().dynamics(0.0, s, np.concatenate([x, u_ref]))
     np.testing.assert_array_equal(xdot[7:], ndo_ref)
     # ... while the plant inside is the perturbed one
-    from ahvctl.plant import plant_system
+    from ahvctl.blocks.plant import plant_system
     plant_ref = plant_system(0.25).dynamics(
         0.0, x, np.concatenate([u_ref, np.zeros(6)]))
     np.testing.assert_array_equal(xdot[:7], plant_ref)

@@ -10,11 +10,15 @@ import math
 import control as ct
 import pytest
 
-from ahvctl.cli import main
-from ahvctl.margins import (
-    BREAK_POINTS, _converges, delay_margin, loop_margins, margins_table,
+from ahvctl.analysis.margins import (
+    BREAK_POINTS,
+    _converges,
+    delay_margin,
+    loop_margins,
+    margins_table,
     stable_gain_range,
 )
+from ahvctl.cli import main
 
 
 def test_tools_on_an_unstable_first_order_loop():
@@ -76,7 +80,7 @@ def test_simultaneous_margin_is_below_each_single_loop(table):
 
 
 def test_actuator_dynamics_reduce_the_elevator_margins():
-    from ahvctl.actuators import ActuatorLimits
+    from ahvctl.blocks.actuators import ActuatorLimits
     ideal = loop_margins("input delta_e")
     act = loop_margins("input delta_e", actuators=ActuatorLimits())
     assert act.delay_margin_s < ideal.delay_margin_s

@@ -4,7 +4,7 @@ The thrust switch, the xbar rows, the nominal constants, the envelope, the
 decoupling criterion, the lumped disturbance, the layout of the generated
 Lie terms and Gamma each have one home; these tests check each home
 against an independent statement of the same fact (the paper's equations
-written out here), and that the kernels' copy in ahvctl/_kernels.py runs as
+written out here), and that the kernels' copy in ahvctl/blocks/kernels.py runs as
 plain Python with the compiled kernels' results.
 """
 
@@ -17,13 +17,18 @@ import numpy as np
 import pytest
 
 from ahvctl import model
-from ahvctl.codegen import compiled
+from ahvctl.analysis.linear import lumped_disturbance_map
+from ahvctl.blocks.controllers import Gains, gamma_matrix, gamma_weights
 from ahvctl.constants import (
-    ENVELOPE, SINGULAR_RTOL, STATE_NAMES, THRUST_SWITCH_BETA, XBAR_INDEX,
+    ENVELOPE,
+    SINGULAR_RTOL,
+    STATE_NAMES,
+    THRUST_SWITCH_BETA,
+    XBAR_INDEX,
     XBAR_NAMES,
 )
-from ahvctl.controllers import Gains, gamma_matrix, gamma_weights
-from ahvctl.linear import lumped_disturbance_map
+from ahvctl.model.codegen import compiled
+from ahvctl.tools.decoupling import decoupling_singular
 
 
 def test_xbar_rows_and_p():
@@ -109,17 +114,17 @@ def test_decoupling_criterion():
     for eps, singular in ((0.5 * SINGULAR_RTOL, True),
                           (2.0 * SINGULAR_RTOL, False)):
         A = [[1.0, 0.0], [1.0, eps]]
-        assert model.decoupling_singular(eps, A) is singular
-    assert model.decoupling_singular(float("nan"), [[1.0, 0.0], [0.0, 1.0]])
+        assert decoupling_singular(eps, A) is singular
+    assert decoupling_singular(float("nan"), [[1.0, 0.0], [0.0, 1.0]])
 
 
 def test_kernels_module_runs_as_plain_python(nominal_trim):
-    """ahvctl/_kernels.py imported as a module (plain Python, _jit the
+    """ahvctl/blocks/kernels.py imported as a module (plain Python, _jit the
     identity) gives what its compiled copy in the generated module gives."""
     mod = compiled().module
     if not mod.HAVE_NUMBA:
         pytest.skip("numba not installed")
-    from ahvctl import _kernels as plain
+    from ahvctl.blocks import kernels as plain
     assert plain.plant_rhs_k is not mod.plant_rhs_k
     rng = np.random.default_rng(1)
     low, high = (np.array(c) for c in model.branch_constants())
@@ -148,10 +153,10 @@ def test_kernels_module_runs_as_plain_python(nominal_trim):
 def test_import_does_no_work_and_survives_OO(tmp_path):
     """`import ahvctl` generates no code (an empty cache stays empty) and
     works with docstrings stripped."""
-    code = ("import sys, ahvctl, ahvctl.loop; "
+    code = ("import sys, ahvctl, ahvctl.sim.loop; "
             "assert 'sympy' not in sys.modules, 'sympy imported'; "
             "assert 'numba' not in sys.modules, 'numba imported'; "
-            "print(len(ahvctl.loop.DIAGRAM))")
+            "print(len(ahvctl.sim.loop.DIAGRAM))")
     env = {"XDG_CACHE_HOME": str(tmp_path), "PATH": "/usr/bin:/bin"}
     for flags in ([], ["-OO"]):
         out = subprocess.run([sys.executable, *flags, "-c", code], env=env,

@@ -15,10 +15,13 @@ import numpy as np
 import pytest
 
 from ahvctl.cli import main
-from ahvctl.montecarlo import (
-    CSV_FIELDS, run_montecarlo, sample_perturbations, wilson_interval,
+from ahvctl.studies.montecarlo import (
+    CSV_FIELDS,
+    run_montecarlo,
+    sample_perturbations,
+    wilson_interval,
 )
-from ahvctl.studies import ConfigMismatch
+from ahvctl.tools.runner import ConfigMismatch
 
 
 def test_uniform_and_truncated_normal_samples():
@@ -84,7 +87,7 @@ def test_sensitivity_of_a_known_function():
     """Y = 10 + 3 D_m + 20 D_I^2 over uniform samples on [-B, B]
     (Var(3U) = 3 B^2, Var(U^2) = 4 B^4 / 45 for U uniform on [-B, B])."""
     from ahvctl.constants import PERTURBATION_NAMES
-    from ahvctl.montecarlo import _sensitivity
+    from ahvctl.studies.montecarlo import _sensitivity
     X = sample_perturbations(5000, seed=4, bound=0.5)
     y = 10 + 3 * X[:, 0] + 20 * X[:, 1] ** 2      # > 0: |y| = y
     rows = [{**dict(zip(PERTURBATION_NAMES, map(str, x))), "status": "ok",

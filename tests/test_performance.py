@@ -12,14 +12,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ahvctl.codegen import compiled, resolve_backend
+from ahvctl.blocks.controllers import Gains, control_law, controller_system
+from ahvctl.blocks.observer import _gains, _ndo_rhs, remark3_initial_state
 from ahvctl.constants import THRUST_SWITCH_BETA
-from ahvctl.controllers import Gains, control_law, controller_system
-from ahvctl.loop import closed_loop
 from ahvctl.model import constants_vector
-from ahvctl.observer import _gains, _ndo_rhs, remark3_initial_state
-from ahvctl.scenarios import paper_disturbance
-from ahvctl.simulate import simulate
+from ahvctl.model.codegen import compiled, resolve_backend
+from ahvctl.sim.loop import closed_loop
+from ahvctl.sim.scenarios import paper_disturbance
+from ahvctl.sim.simulate import simulate
 
 numba_only = pytest.mark.skipif(not compiled().module.HAVE_NUMBA,
                                 reason="numba not installed")

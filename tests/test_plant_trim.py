@@ -9,16 +9,17 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from ahvctl import lie, model
-from ahvctl.constants import NOMINAL, STATE_NAMES
-from ahvctl.linear import (
+from ahvctl import model
+from ahvctl.tools import lie
+from ahvctl.analysis.linear import (
     controllability_rank,
     linearize_scaled,
     name_modes,
     open_loop_linearization,
 )
-from ahvctl.plant import plant_system
-from ahvctl.trim import TrimError, trim
+from ahvctl.blocks.plant import plant_system
+from ahvctl.blocks.trim import TrimError, trim
+from ahvctl.constants import NOMINAL, STATE_NAMES
 
 STATE_SCALE = np.array([15060.0, 1.0, 110000.0, 1.0, 1.0, 1.0, 1.0])
 

@@ -20,18 +20,28 @@ import control as ct
 import numpy as np
 import pytest
 
+from ahvctl.analysis.linear import dc_gains, eq23_matrices
+from ahvctl.blocks.controllers import Gains
+from ahvctl.blocks.trim import trim
 from ahvctl.cli import CSV_COLUMNS, main
 from ahvctl.constants import INPUT_NAMES, STATE_NAMES, W_HAT
-from ahvctl.controllers import Gains
-from ahvctl.linear import dc_gains, eq23_matrices
-from ahvctl.metrics import run_metrics, settling_time
 from ahvctl.model import lumped_disturbance
-from ahvctl.reproduce import (
-    CLAIM_THRESHOLDS, PAPER_WORDS, ClaimMeasurements, Window, claim_verdicts,
-    claims_table, measure_claims)
-from ahvctl.scenarios import (
-    SCENARIOS, get_scenario, paper_disturbance, run_scenario)
-from ahvctl.trim import trim
+from ahvctl.sim.metrics import run_metrics, settling_time
+from ahvctl.sim.scenarios import (
+    SCENARIOS,
+    get_scenario,
+    paper_disturbance,
+    run_scenario,
+)
+from ahvctl.studies.reproduce import (
+    CLAIM_THRESHOLDS,
+    PAPER_WORDS,
+    ClaimMeasurements,
+    Window,
+    claim_verdicts,
+    claims_table,
+    measure_claims,
+)
 
 
 def sig(r, name):

@@ -3,7 +3,7 @@
 Independent facts:
 - the implicit discretisation on one channel, against the steady errors
   derived by hand for a disturbance with constant w'' = J (docs/digital.md,
-  ahvctl/sampled.py): xbar_hat exact, w_hat - w = -J Ts^2/3, w_dot_hat - w'
+  ahvctl/sim/sampled.py): xbar_hat exact, w_hat - w = -J Ts^2/3, w_dot_hat - w'
   = -J Ts; exact on constant and ramp disturbances; on a sinusoid the error
   scales as |w''| Ts^2 / 3 and |w''| Ts (Levant's asymptotic accuracy);
 - the discrete blocks run under python-control's own discrete
@@ -22,17 +22,22 @@ import control as ct
 import numpy as np
 import pytest
 
+from ahvctl.blocks.observer import remark3_initial_state
 from ahvctl.cli import main
 from ahvctl.constants import NDO_L, NDO_LAMBDA, NDO_STATES, W_HAT
-from ahvctl.observer import remark3_initial_state
-from ahvctl.sampled import (
-    known_part, check_sample_time, discrete_controller_system,
-    discrete_observer_system, implicit_ndo_estimates, implicit_ndo_step, sampled_loop,
+from ahvctl.sim.sampled import (
+    check_sample_time,
+    discrete_controller_system,
+    discrete_observer_system,
+    implicit_ndo_estimates,
+    implicit_ndo_step,
+    known_part,
+    sampled_loop,
     simulate_sampled,
 )
-from ahvctl.scenarios import run_scenario
-from ahvctl.simulate import simulate
-from ahvctl.sweep import run_sweep
+from ahvctl.sim.scenarios import run_scenario
+from ahvctl.sim.simulate import simulate
+from ahvctl.studies.sweep import run_sweep
 
 
 def _gains(L, lam=NDO_LAMBDA):
@@ -91,7 +96,7 @@ def test_implicit_step_on_a_sinusoid_has_levants_accuracy():
 
 
 def test_cubic_root_is_the_root():
-    from ahvctl.sampled import _cubic_root
+    from ahvctl.sim.sampled import _cubic_root
     rng = np.random.default_rng(3)
     for a, b, E in rng.uniform(0, 5, (200, 3)) ** 4:
         r = _cubic_root(a, b, E + 1e-30)
@@ -157,7 +162,7 @@ def test_computation_delay_shifts_the_law_by_one_sample():
     late = simulate_sampled("ndobc", delay=True, **kw)
     de_now = now.outputs[now.output_labels.index("delta_e")]
     de_late = late.outputs[late.output_labels.index("delta_e")]
-    from ahvctl.trim import trim
+    from ahvctl.blocks.trim import trim
     assert de_late[0] == trim().u[0]        # held trim input at t = 0
     assert de_late[1] == de_now[0]          # the law computed at t = 0
     assert de_now[1] != de_now[0]
@@ -206,7 +211,7 @@ def test_case2_end_error_implicit_versus_explicit():
 
 
 def test_sampled_loop_with_actuators_noise_and_continuous_observer():
-    from ahvctl.actuators import ActuatorLimits, SensorNoise
+    from ahvctl.blocks.actuators import ActuatorLimits, SensorNoise
     r = simulate("ndobc", t_final=0.5, sample_time=0.02,
                  actuators=ActuatorLimits(), sensors=SensorNoise(seed=1),
                  observer="continuous")
@@ -226,7 +231,7 @@ def test_sampled_loop_with_actuators_noise_and_continuous_observer():
 def test_custom_discrete_controller_block():
     """A user's discrete block in place of the law (here: the trim input
     held, open loop) plugs into the sampled loop."""
-    from ahvctl.trim import trim
+    from ahvctl.blocks.trim import trim
     u0 = trim().u
     ctrl = ct.nlsys(None, lambda t, x, u, p: u0, dt=0.01, name="hold",
                     inputs=["V", "gamma", "h", "alpha", "q", "beta",
@@ -269,7 +274,7 @@ def test_bad_sampled_options():
 
 def test_discrete_controller_reuses_the_continuous_law(nominal_trim):
     """The discrete law at a sample is the continuous block's output."""
-    from ahvctl.controllers import controller_system
+    from ahvctl.blocks.controllers import controller_system
     d = discrete_controller_system("full", sample_time=0.01)
     c = controller_system("full")
     u = np.concatenate([nominal_trim.x + 0.001, [15180.0, 112000.0],
@@ -316,7 +321,7 @@ def test_implicit_estimate_tracks_the_true_lumped_disturbance():
     100 s on), w_hat against eq. (12)'s w: the implicit NDO (trapezoidal
     known part) within 5e-4 of each channel's peak, at least ten times
     closer than forward Euler."""
-    from ahvctl.scenarios import SCENARIOS, true_lumped_disturbance
+    from ahvctl.sim.scenarios import SCENARIOS, true_lumped_disturbance
     sc = SCENARIOS["disturbance"]
     rel = {}
     for obs in ("implicit", "explicit"):
@@ -336,8 +341,8 @@ def test_discrete_observer_with_actuators_reads_the_input_it_acts_with():
     through: the implicit NDO must store the beta_c applied over the
     sample (found by review: it stored the previous sample's), and the hold
     starts at the trim input (it started at zero)."""
-    from ahvctl.actuators import ActuatorLimits
-    from ahvctl.trim import trim
+    from ahvctl.blocks.actuators import ActuatorLimits
+    from ahvctl.blocks.trim import trim
     r = simulate("ndobc", t_final=3.0, perturbations=-0.25, sample_time=0.02,
                  actuators=ActuatorLimits())
     held = r.states[r.state_labels.index("ndo_held_beta_c")]

@@ -1,4 +1,4 @@
-"""Tests for the fixed-step RK4 solver in :mod:`ahvctl.solvers`.
+"""Tests for the fixed-step RK4 solver in :mod:`ahvctl.tools.solvers`.
 
 The reference values are independent of the implementation: analytic
 solutions, the classical RK4 formula written out by hand, and the known
@@ -17,7 +17,7 @@ import pytest
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from ahvctl.solvers import DEFAULT_DT, RK4
+from ahvctl.tools.solvers import DEFAULT_DT, RK4
 
 # Overflow in the blowing-up examples is expected before the solver stops.
 ignore_overflow = pytest.mark.filterwarnings(

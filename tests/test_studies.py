@@ -177,7 +177,7 @@ def _dies_or_sleeps(task):
 def test_only_the_task_that_kills_its_worker_is_lost():
     """A worker dies on task 0 every time; the tasks running beside it
     and the queued ones finish; only task 0 is recorded lost."""
-    from ahvctl.studies import run_tasks
+    from ahvctl.tools.runner import run_tasks
     results = {}
     run_tasks(_dies_or_sleeps, ["die", "a", "b", "c"], results.__setitem__,
               jobs=2, on_lost=lambda k: "LOST")
@@ -195,6 +195,6 @@ def _catches_everything(task):
 
 
 def test_a_stop_is_not_swallowed_by_a_task():
-    from ahvctl.studies import StudyInterrupted, run_tasks
+    from ahvctl.tools.runner import StudyInterrupted, run_tasks
     with pytest.raises(StudyInterrupted):
         run_tasks(_catches_everything, [0, 1, 2], lambda k, r: None, jobs=1)

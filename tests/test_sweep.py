@@ -11,9 +11,14 @@ import numpy as np
 import pytest
 
 from ahvctl.cli import main
-from ahvctl.sweep import (
-    box_corners, box_samples, run_sweep, summary_table, sweep_figures,
-    write_sweep_csv)
+from ahvctl.studies.sweep import (
+    box_corners,
+    box_samples,
+    run_sweep,
+    summary_table,
+    sweep_figures,
+    write_sweep_csv,
+)
 
 
 def test_corners():
@@ -64,8 +69,8 @@ def test_sweep_records_and_failures(small_sweep):
     assert "envelope" in failed["message"]
     assert by[1, "ndobc"]["outcome"] == "ok"
     # corner 0 is the paper's case II: same end error as the scenario run
-    from ahvctl.metrics import run_metrics
-    from ahvctl.scenarios import SCENARIOS, run_scenario
+    from ahvctl.sim.metrics import run_metrics
+    from ahvctl.sim.scenarios import SCENARIOS, run_scenario
     ref = run_metrics(run_scenario("case2", "baseline", t_final=20.0),
                       SCENARIOS["case2"].command)
     assert by[0, "baseline"]["end_error_h"] == ref.end_error_h

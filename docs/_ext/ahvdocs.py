@@ -124,8 +124,21 @@ def _prune(folder: Path, keep: set[str]) -> None:
 # API pages
 # --------------------------------------------------------------------------
 def public_modules() -> list[str]:
-    return sorted(p.stem for p in PACKAGE.glob("*.py")
-                  if not p.stem.startswith("_"))
+    """Dotted names (below ``ahvctl``) of the public modules and packages."""
+    out = []
+    for p in PACKAGE.rglob("*.py"):
+        parts = p.relative_to(PACKAGE).with_suffix("").parts
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        if parts and not any(s.startswith("_") for s in parts):
+            out.append(".".join(parts))
+    return sorted(out)
+
+
+def _module_file(modname: str) -> Path:
+    """The file of module ``modname`` (a package: its __init__.py)."""
+    path = PACKAGE.joinpath(*modname.split("."))
+    return path / "__init__.py" if path.is_dir() else path.with_suffix(".py")
 
 
 def _definition_lines(path: Path) -> dict[str, int]:
@@ -152,7 +165,7 @@ def _home(name: str, obj, default: str) -> str:
             and isinstance(mod, str) and mod.startswith("ahvctl")):
         return mod
     for m in public_modules():
-        if name in _definition_lines(PACKAGE / f"{m}.py"):
+        if name in _definition_lines(_module_file(m)):
             return f"ahvctl.{m}"
     return default
 
@@ -202,7 +215,7 @@ def module_page(modname: str) -> str:
     exported = list(getattr(mod, "__all__", []))
     if not exported:
         raise ExtensionError(f"{full} has no __all__: say what is public")
-    order = _definition_lines(PACKAGE / f"{modname}.py")
+    order = _definition_lines(_module_file(modname))
     own = sorted((n for n in exported if n in order), key=order.get)
     reexported = [n for n in exported if n not in order]
     out = [_title(full), f".. automodule:: {full}\n",

@@ -24,7 +24,7 @@
 import numpy as np
 
 import ahvctl
-from ahvctl.model import equations_of_motion, constants_vector, CONSTANT_NAMES
+from ahvctl.model import CONSTANT_NAMES, constants_vector, equations_of_motion
 
 # %% [markdown]
 # ## The equations, evaluated by hand

@@ -22,7 +22,7 @@
 # %%
 import sympy as sp
 
-from ahvctl import lie
+from ahvctl.tools import lie
 from ahvctl.model import symbolic_model
 
 M = symbolic_model()
@@ -66,8 +66,8 @@ print(cls.kind, "-", cls.reason)
 import numpy as np
 
 import ahvctl
-from ahvctl.codegen import compiled, lie_layout
 from ahvctl.model import branch_constants
+from ahvctl.model.codegen import compiled, lie_layout
 
 tp = ahvctl.trim()
 T = np.array(compiled().lie_terms(tp.x.tolist(), branch_constants()[0]))

@@ -22,7 +22,7 @@
 import numpy as np
 
 import ahvctl
-from ahvctl.controllers import Gains
+from ahvctl.blocks.controllers import Gains
 
 # %% [markdown]
 # ## Poles → gains
@@ -61,7 +61,7 @@ except ahvctl.HurwitzError as exc:
 # A 40 s run with the paper's commands; the faster poles settle sooner.
 
 # %%
-from ahvctl.metrics import run_metrics
+from ahvctl.sim.metrics import run_metrics
 
 for name, gains in (("paper", Gains()), ("mine", mine)):
     loop = ahvctl.closed_loop("baseline", gains=gains)

@@ -21,8 +21,8 @@
 import numpy as np
 
 import ahvctl
-from ahvctl.margins import linear_observer_system, loop_margins
-from ahvctl.scenarios import SCENARIOS
+from ahvctl.analysis.margins import linear_observer_system, loop_margins
+from ahvctl.sim.scenarios import SCENARIOS
 
 # %% [markdown]
 # ## A linear disturbance observer in the loop

@@ -19,13 +19,13 @@
 
 # %%
 # %matplotlib inline
+import control as ct
 import matplotlib.pyplot as plt
 import numpy as np
-import control as ct
 
 import ahvctl
+from ahvctl.blocks.observer import remark3_initial_state
 from ahvctl.constants import W_HAT, XBAR_NAMES
-from ahvctl.observer import remark3_initial_state
 
 # %% [markdown]
 # ## Two discrete observers, one constant disturbance
@@ -43,7 +43,7 @@ u = trim.u + np.array([0.01, 0.05])
 T = np.arange(600) * Ts
 U = np.repeat(np.concatenate([x, u])[:, None], len(T), axis=1)
 
-w_true = -ahvctl.sampled.known_part(list(x), list(u))[XBAR_NAMES.index("q")]
+w_true = -ahvctl.sim.sampled.known_part(list(x), list(u))[XBAR_NAMES.index("q")]
 estimates = {}
 for method in ("explicit", "implicit"):
     ndo = ahvctl.discrete_observer_system(method, Ts)

@@ -1,0 +1,564 @@
+"""Stability margins of the Fig. 1 loop at trim, loop at a time.
+
+The loop is broken at one point -- a plant input (delta_e, beta_c) or a
+measured state the controller reads -- with every other loop closed, and
+the broken loop's transfer L(s) (negative-feedback convention: the closed
+loop is 1 / (1 + L)) is analysed: gain margins on both sides (the airframe
+is open-loop unstable, so the *lower* margin matters), phase margin,
+crossover frequencies, delay margin, disk margin.  The gain margins are
+read off python-control's ``stability_margins`` *and* checked directly: the
+range of gains k for which the closed loop ``1 + k L`` is stable is found
+from the eigenvalues of the closed-loop state matrix (the Nyquist
+criterion's answer, without counting encirclements); the two must agree.
+
+Linearisations: the plant (and the elevator actuator, if given) and the
+controller side are linearised at the cruise trim (``linearize_scaled``);
+the baseline NDI is static; NDOBC's finite-time NDO has no linearisation
+at convergence (its sign and fractional-power terms), so the linear
+margins of the compensated design are given with a linear disturbance
+observer of comparable bandwidth (:func:`linear_observer_system`: the one
+of ``examples/custom_observer.py``).  :func:`simulated_gain_margin` and
+:func:`simulated_delay_margin` measure margins of the nonlinear loop by
+bisection on simulations -- for the paper's NDOBC as well.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import control as ct
+import numpy as np
+
+from ..constants import (
+    COMMAND_NAMES,
+    INPUT_NAMES,
+    STATE_NAMES,
+    W_HAT,
+    XBAR_HAT,
+    XBAR_INDEX,
+)
+
+__all__ = ["LoopMargins", "loop_margins", "broken_loop", "margins_table",
+           "simultaneous_disk_margin",
+           "margins_figure", "stable_gain_range", "delay_margin",
+           "LINEAR_CONTROLLERS",
+           "linear_observer_system", "simulated_gain_margin",
+           "simulated_delay_margin", "BREAK_POINTS", "GUIDELINE"]
+
+#: Where a loop can be broken: the plant inputs and the measured states.
+BREAK_POINTS = tuple(f"input {n}" for n in INPUT_NAMES) + tuple(
+    f"output {n}" for n in STATE_NAMES)
+#: The classical flight-control guideline: 6 dB gain margin, 45 deg phase
+#: margin (MIL-F-9490D, Flight Control Systems - Design, Installation and
+#: Test of Piloted Aircraft, 1975, sec. 3.1.3.6, Table 1: the margins for
+#: modes below the first aeroelastic mode).
+GUIDELINE = {"gain_margin_db": 6.0, "phase_margin_deg": 45.0}
+
+
+def linear_observer_system(l1: float = 10.0, l2: float = 25.0,
+                           name: str = "ldo") -> ct.NonlinearIOSystem:
+    """A linear disturbance observer on xbar (examples/custom_observer.py):
+    ``xbar_hat' = fbar + gbar u + w_hat + l1 (xbar - xbar_hat)``,
+    ``w_hat' = l2 (xbar - xbar_hat)`` (error poles s^2 + l1 s + l2; the
+    default a double pole at -5 rad/s, the NDO's bandwidth)."""
+    from ..model.numeric import nominal_rhs
+
+    rows = list(XBAR_INDEX)
+
+    def update(t, z, u, params):
+        x, uc = u[:7].tolist(), u[7:9].tolist()
+        F = nominal_rhs(x, uc)
+        e = np.array([x[j] for j in rows]) - z[6:]
+        return np.concatenate([params["ldo_l2"] * e,
+                               np.array([F[j] for j in rows]) + z[:6]
+                               + params["ldo_l1"] * e])
+    return ct.nlsys(update, None, name=name, states=list(W_HAT + XBAR_HAT),
+                    inputs=list(STATE_NAMES + INPUT_NAMES),
+                    outputs=list(W_HAT + XBAR_HAT),
+                    params={"ldo_l1": float(l1), "ldo_l2": float(l2)})
+
+
+@dataclass
+class _Pieces:
+    """Linear plant side (u -> x) and controller side ([x; u] -> u_c)."""
+
+    Ap: np.ndarray
+    Bp: np.ndarray
+    Cp: np.ndarray          # plant states (7) out of the plant side's
+    Ak: np.ndarray
+    Bk: np.ndarray          # [x (7), u (2)] -> controller states
+    Ck: np.ndarray
+    Dk: np.ndarray          # [x (7), u (2)] -> u_c (2)
+
+
+def _pieces(controller: str, actuators=None) -> _Pieces:
+    from ..blocks.actuators import elevator_system
+    from ..blocks.controllers import controller_system
+    from ..blocks.plant import plant_system
+    from ..blocks.trim import trim
+    from .linear import linearize_scaled
+
+    tp = trim()
+    plant = linearize_scaled(plant_system(), tp.x, tp.plant_input)
+    A, B = plant.A, plant.B[:, :2]
+    if actuators is not None:            # elevator actuator, linear inside
+        act = linearize_scaled(elevator_system(actuators),
+                               [tp.u[0], 0.0], [tp.u[0]])
+        # plant state (7) + actuator (2); inputs delta_e_cmd, beta_c
+        Ap = np.block([[A, B[:, :1] @ act.C[:1]],
+                       [np.zeros((2, 7)), act.A]])
+        Bp = np.block([[np.zeros((7, 1)), B[:, 1:]],
+                       [act.B, np.zeros((2, 1))]])
+    else:
+        Ap, Bp = A, B
+    Cp = np.eye(Ap.shape[0])[:7]
+    yr = [tp.x[0], tp.x[2]]
+    if controller == "baseline":
+        K = linearize_scaled(controller_system("none"), [],
+                             np.concatenate([tp.x, yr]))
+        Dk = np.hstack([K.D[:, :7], np.zeros((2, 2))])
+        return _Pieces(Ap, Bp, Cp, np.zeros((0, 0)), np.zeros((0, 9)),
+                       np.zeros((2, 0)), Dk)
+    if controller != "ndobc-ldo":
+        raise ValueError(f"unknown controller {controller!r} for linear "
+                         "margins; valid: baseline, ndobc-ldo (the paper's "
+                         "NDO has no linearisation at convergence)")
+    from ..sim.loop import _renamed
+    commands = ("delta_e_cmd", "beta_c_cmd")     # not the observer's u
+    side = ct.interconnect(
+        [linear_observer_system(),
+         _renamed(controller_system("full"),
+                  outputs=dict(zip(INPUT_NAMES, commands)))],
+        inputs=list(STATE_NAMES + INPUT_NAMES + COMMAND_NAMES),
+        outputs=list(commands), name="ndobc_ldo_side", check_unused=False)
+    z0 = np.concatenate([np.zeros(6), tp.x[list(XBAR_INDEX)]])
+    K = linearize_scaled(side, z0, np.concatenate([tp.x, tp.u, yr]))
+    return _Pieces(Ap, Bp, Cp, K.A, K.B[:, :9], K.C, K.D[:, :9])
+
+
+def broken_loop(point: str, controller: str = "baseline", actuators=None
+                ) -> ct.StateSpace:
+    """L(s) of the loop broken at ``point`` (see :data:`BREAK_POINTS`),
+    every other loop closed; negative-feedback convention (1 + L)."""
+    if point not in BREAK_POINTS + ("inputs",):
+        raise ValueError(f"unknown break point {point!r}; valid: "
+                         f"{', '.join(BREAK_POINTS)}, inputs (both)")
+    p = _pieces(controller, actuators)
+    n_p, n_k = p.Ap.shape[0], p.Ak.shape[0]
+    kind, name = (point.split(" ", 1) if " " in point else (point, ""))
+    Su = np.eye(2)
+    Sx = np.eye(7)
+    if kind == "inputs":                   # both inputs at once (MIMO)
+        Su = np.zeros((2, 2))
+        e_in = np.eye(2)
+        j = [0, 1]
+    elif kind == "input":
+        j = INPUT_NAMES.index(name)
+        Su[j, j] = 0.0
+        e_in = np.eye(2)[:, [j]]           # v enters plant input j
+    else:
+        j = STATE_NAMES.index(name)
+        Sx[j, j] = 0.0
+    # signals: u = Su u_c + v_u ; x_seen = Sx x + v_x
+    # u_c = Ck xk + Dkx x_seen + Dku u
+    Dkx, Dku = p.Dk[:, :7], p.Dk[:, 7:]
+    Bkx, Bku = p.Bk[:, :7], p.Bk[:, 7:]
+    M = np.linalg.inv(np.eye(2) - Su @ Dku)
+    # u = M (Su (Ck xk + Dkx Sx Cp xp) + Su Dkx v_x + v_u)
+    Ux = M @ Su @ np.hstack([Dkx @ Sx @ p.Cp, p.Ck])     # u <- X
+    Uvu = M                                            # u <- v_u
+    Uvx = M @ Su @ Dkx                                 # u <- v_x
+    A = np.block([[p.Ap, np.zeros((n_p, n_k))],
+                  [Bkx @ Sx @ p.Cp, p.Ak]])
+    Bu = np.vstack([p.Bp, Bku])
+    Bvx = np.vstack([np.zeros((n_p, 7)), Bkx])
+    A = A + Bu @ Ux
+    if kind in ("input", "inputs"):
+        B = Bu @ Uvu @ e_in
+        # output: u_c,j = Ck xk + Dkx Sx x + Dku u
+        Cu_c = np.hstack([Dkx @ Sx @ p.Cp, p.Ck]) + Dku @ Ux
+        rows = j if isinstance(j, list) else [j]
+        C = Cu_c[rows]
+        D = (Dku @ Uvu @ e_in)[rows]
+    else:
+        ex = np.eye(7)[:, [j]]
+        B = Bu @ Uvx @ ex + Bvx @ ex
+        C = np.hstack([p.Cp, np.zeros((7, n_k))])[[j]]
+        D = np.zeros((1, 1))
+    # the loop feeds back +G (u = u_c, x_seen = x): L = -G
+    return ct.ss(A, B, -C, -D, name=f"L[{point}]")
+
+
+@dataclass
+class LoopMargins:
+    """Margins of one broken loop (NaN: none exists; inf: unbounded)."""
+
+    point: str
+    gain_margin_db_low: float
+    gain_margin_db_high: float
+    phase_margin_deg: float
+    gain_crossover_rad_s: float
+    phase_crossovers_rad_s: list
+    delay_margin_s: float
+    disk_margin_alpha: float
+    disk_gain_margin_db: float
+    disk_phase_margin_deg: float
+    stable_gain_range: tuple         # (k_low, k_high) from eigenvalues
+    open_loop_unstable_poles: int
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def _stable(A) -> bool:
+    return bool(np.all(np.linalg.eigvals(A).real < 0))
+
+
+def _closed(L: ct.StateSpace, k: float) -> np.ndarray:
+    """State matrix of the loop 1 + k L closed (negative feedback)."""
+    A, B, C, D = L.A, L.B, L.C, L.D
+    return A - B @ (k * np.linalg.solve(np.eye(1) + k * D, C))
+
+
+def delay_margin(L: ct.StateSpace, tau_max: float = 20.0, order: int = 6
+                 ) -> float:
+    """The smallest pure delay in the loop (a Pade approximation of
+    ``order``) that makes 1 + e^{-s tau} L unstable, from the closed
+    loop's eigenvalues: a scan in steps of 5 ms up to 2 s and of 50 ms up
+    to ``tau_max``, then bisection."""
+    def unstable(tau):
+        if tau == 0:
+            return not _stable(_closed(L, 1.0))
+        num, den = ct.pade(tau, order)
+        P = ct.ss(ct.tf(num, den))
+        loop = ct.feedback(ct.series(P, L), 1, sign=-1)
+        return not _stable(loop.A)
+    taus = np.concatenate([np.linspace(0.0, 2.0, 401)[1:],
+                           np.linspace(2.0, tau_max, 361)[1:]])
+    prev = 0.0
+    for tau in taus:
+        if unstable(tau):
+            lo, hi = prev, tau
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                if unstable(mid):
+                    hi = mid
+                else:
+                    lo = mid
+            return 0.5 * (lo + hi)
+        prev = tau
+    return math.inf
+
+
+def stable_gain_range(L: ct.StateSpace, k_max: float = 1e4
+                      ) -> tuple[float, float]:
+    """The gains (k_low, k_high) around 1 for which 1 + k L is stable,
+    from the closed loop's eigenvalues (bisection to 1e-10 relative)."""
+    if not _stable(_closed(L, 1.0)):
+        raise ValueError(f"{L.name}: the nominal closed loop is unstable")
+
+    def edge(k_out):
+        # the first instability from 1 towards k_out: a log-spaced scan
+        # (a conditionally stable loop is unstable in a band only), then
+        # bisection between the last stable and the first unstable gain
+        grid = np.geomspace(1.0, k_out, 600)[1:]
+        lo, hi = 1.0, None
+        for k in grid:
+            if not _stable(_closed(L, k)):
+                hi = k
+                break
+            lo = k
+        if hi is None:
+            return k_out
+        for _ in range(200):
+            mid = math.sqrt(lo * hi)
+            if _stable(_closed(L, mid)):
+                lo = mid
+            else:
+                hi = mid
+            if abs(hi / lo - 1) < 1e-10:
+                break
+        return math.sqrt(lo * hi)
+    return edge(1.0 / k_max), edge(k_max)
+
+
+def loop_margins(point: str, controller: str = "baseline", actuators=None,
+                 omega=None) -> LoopMargins:
+    """Margins of the loop broken at ``point`` (see the module docstring).
+
+    Raises
+    ------
+    ValueError
+        Unknown break point or controller; an unstable nominal loop; gain
+        margins of ``stability_margins`` that contradict the eigenvalues.
+    """
+    L = broken_loop(point, controller, actuators)
+    omega = np.logspace(-4, 3, 4000) if omega is None else omega
+    gm, pm, _, wpc, wgc, _ = ct.stability_margins(L, returnall=True)
+    k_lo, k_hi = stable_gain_range(L)
+    def to_db(k):              # the scan's ends stand for "none found"
+        if k >= 1e4:
+            return math.inf
+        if k <= 1e-4:
+            return -math.inf
+        return 20 * math.log10(k)
+    # python-control's crossings, checked against the eigenvalues
+    gm = np.asarray(gm, dtype=float)
+    above = gm[gm > 1]
+    below = gm[(gm > 0) & (gm < 1)]
+    # every crossing python-control finds must lie outside the stable
+    # range, and its ends must be crossings (the Nyquist criterion)
+    inside = gm[(gm > k_lo * (1 + 1e-4)) & (gm < k_hi * (1 - 1e-4))]
+    if inside.size:
+        raise ValueError(f"{L.name}: stability_margins finds phase "
+                         f"crossings at gains {inside.tolist()} inside the "
+                         f"stable range ({k_lo:.6g}, {k_hi:.6g})")
+    for end, side in ((k_hi, above), (k_lo, below)):
+        if 1e-4 < end < 1e4 and not np.any(np.isclose(side, end, rtol=1e-4)):
+            raise ValueError(f"{L.name}: the eigenvalues' margin {end:.6g} "
+                             "is no phase crossing of stability_margins "
+                             f"({gm.tolist()})")
+    pm = np.asarray(pm, dtype=float)
+    wgc = np.asarray(wgc, dtype=float)
+    if pm.size:
+        i = int(np.argmin(np.abs(pm)))
+        pm_deg, w_gc = float(pm[i]), float(wgc[i])
+    else:
+        pm_deg, w_gc = math.inf, math.nan
+    delay = delay_margin(L)
+    dm = ct.disk_margins(L, omega)
+    n_unst = int(np.sum(np.linalg.eigvals(L.A).real > 0))
+    return LoopMargins(
+        point=point, gain_margin_db_low=to_db(k_lo),
+        gain_margin_db_high=to_db(k_hi), phase_margin_deg=pm_deg,
+        gain_crossover_rad_s=w_gc,
+        phase_crossovers_rad_s=[float(w) for w in np.asarray(wpc)],
+        delay_margin_s=delay, disk_margin_alpha=float(dm[0]),
+        disk_gain_margin_db=float(dm[1]), disk_phase_margin_deg=float(dm[2]),
+        stable_gain_range=(k_lo, k_hi), open_loop_unstable_poles=n_unst)
+
+
+#: Controllers with linear margins (the NDO itself has no linearisation).
+LINEAR_CONTROLLERS = ("baseline", "ndobc-ldo")
+
+
+def simultaneous_disk_margin(controller: str = "baseline", actuators=None,
+                             omega=None) -> dict:
+    """Disk margin for simultaneous, independent perturbations of both
+    plant inputs (skew 0).
+
+    With slycot, python-control's ``disk_margins`` (a structured singular
+    value bound); always also the unstructured bound 1 / max_w
+    sigma_max(S(jw) - I/2), which is conservative (never larger)."""
+    L = broken_loop("inputs", controller, actuators)
+    omega = np.logspace(-4, 3, 3000) if omega is None else omega
+    worst = 0.0
+    for w in omega:
+        Lw = np.asarray(L(1j * w)).reshape(2, 2)
+        S = np.linalg.inv(np.eye(2) + Lw)
+        worst = max(worst, np.linalg.norm(S - 0.5 * np.eye(2), 2))
+    out = {"disk_margin_alpha_unstructured": 1.0 / worst}
+    try:
+        dm = ct.disk_margins(L, omega)
+        out.update(disk_margin_alpha=float(dm[0]),
+                   disk_gain_margin_db=float(dm[1]),
+                   disk_phase_margin_deg=float(dm[2]), method="slycot mu")
+    except ct.ControlMIMONotImplemented:
+        a = out["disk_margin_alpha_unstructured"]
+        out.update(disk_margin_alpha=a, method="unstructured bound",
+                   disk_gain_margin_db=20 * math.log10((2 + a) / (2 - a))
+                   if a < 2 else math.inf,
+                   disk_phase_margin_deg=math.degrees(2 * math.atan(a / 2)))
+    return out
+
+
+def margins_table(controllers=LINEAR_CONTROLLERS, actuators=None) -> dict:
+    """``{controller: {break point: LoopMargins.as_dict(), 'inputs
+    (simultaneous)': {...}}}``."""
+    out = {}
+    for c in controllers:
+        out[c] = {p: loop_margins(p, c, actuators).as_dict()
+                  for p in BREAK_POINTS}
+        out[c]["inputs (simultaneous)"] = simultaneous_disk_margin(
+            c, actuators)
+    return out
+
+
+def margins_figure(controllers, path, actuators=None, dpi: int = 100):
+    """Nichols charts of every broken loop, one panel per break point."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    omega = np.logspace(-3, 2, 1500)
+    fig, axes = plt.subplots(3, 3, figsize=(13, 11))
+    for ax, point in zip(axes.flat, BREAK_POINTS):
+        lo, hi = np.inf, -np.inf
+        for c in controllers:
+            L = broken_loop(point, c, actuators)
+            resp = L(1j * omega)
+            g = np.asarray(resp).reshape(-1)
+            ph = np.degrees(np.unwrap(np.angle(g)))
+            mag = 20 * np.log10(np.abs(g))
+            ax.plot(ph, mag, lw=1, label=c)
+            seen = np.abs(mag) < 60
+            if seen.any():
+                lo, hi = min(lo, ph[seen].min()), max(hi, ph[seen].max())
+        for k in range(-4, 3):
+            crit = -180 + 360 * k
+            if lo - 90 <= crit <= hi + 90:
+                ax.plot(crit, 0, "r+", ms=10)
+        ax.set_title(point, fontsize=9)
+        ax.set_xlabel("phase [deg]", fontsize=8)
+        ax.set_ylabel("gain [dB]", fontsize=8)
+        ax.set_ylim(-60, 60)
+        ax.grid(True, alpha=0.3)
+    axes.flat[0].legend(fontsize=8)
+    fig.suptitle("Nichols charts of the broken loops at trim (red: the "
+                 "critical points -180 + 360k deg, 0 dB)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------
+# Margins of the nonlinear loop, by simulation
+# --------------------------------------------------------------------------
+def _perturbed_loop(controller: str, channel: int, gain: float = 1.0,
+                    delay: float = 0.0, observer_input: str = "actual"):
+    """The Fig. 1 loop with a gain (and a Pade delay) on the deviation of
+    plant input ``channel`` from trim; the NDO reads the plant's actual
+    inputs (then a gain or delay at the input is no disturbance to it, and
+    NDOBC's margins are the baseline's) or the controller's commands."""
+    from ..blocks.controllers import controller_system
+    from ..blocks.observer import observer_system
+    from ..blocks.plant import plant_system
+    from ..blocks.trim import trim
+    from ..sim.loop import CONTROLLERS, LOOP_INPUTS, _renamed
+    from ..tools.interconnect import declare_feedthrough, scheduled
+
+    u0 = trim().u
+    comp = CONTROLLERS[controller]
+    ctrl = _renamed(controller_system(comp),
+                    outputs=dict(zip(INPUT_NAMES, ("delta_e_cmd",
+                                                   "beta_c_cmd"))))
+    blocks = [plant_system()]
+    if comp != "none":
+        ndo = observer_system()
+        if observer_input == "command":
+            ndo = _renamed(ndo, inputs=dict(zip(INPUT_NAMES, (
+                "delta_e_cmd", "beta_c_cmd"))))
+        blocks.append(ndo)
+    blocks.append(ctrl)
+    other = 1 - channel
+    names = ("delta_e", "beta_c")
+    cmd = ("delta_e_cmd", "beta_c_cmd")
+    passthru = ct.nlsys(None, lambda t, x, u, p: u, inputs=[cmd[other]],
+                        outputs=[names[other]], name="pass")
+    blocks.append(declare_feedthrough(passthru, True))
+    if delay > 0:
+        num, den = ct.pade(delay, 6)
+        pade = ct.ss(ct.tf(num, den))
+        pd = ct.ss(pade.A, pade.B * gain, pade.C, pade.D * gain,
+                   inputs=["dev"], outputs=["dev_out"], name="delay")
+        blocks += [pd,
+                   declare_feedthrough(ct.nlsys(
+                       None, lambda t, x, u, p: u - u0[channel],
+                       inputs=[cmd[channel]], outputs=["dev"], name="dev"),
+                       True),
+                   declare_feedthrough(ct.nlsys(
+                       None, lambda t, x, u, p: u + u0[channel],
+                       inputs=["dev_out"], outputs=[names[channel]],
+                       name="undev"), True)]
+    else:
+        blocks.append(declare_feedthrough(ct.nlsys(
+            None, lambda t, x, u, p: u0[channel] + gain * (u - u0[channel]),
+            inputs=[cmd[channel]], outputs=[names[channel]], name="gain"),
+            True))
+    loop = ct.interconnect(blocks, inputs=list(LOOP_INPUTS),
+                           outputs=list(STATE_NAMES + INPUT_NAMES),
+                           name=f"ahv_{controller}_margin")
+    return scheduled(loop)
+
+
+def _converges(controller, channel, gain=1.0, delay=0.0, t_final=200.0,
+               observer_input="actual"):
+    """A small command step (V +1 ft/s, h +10 ft) from trim: does the
+    loop's response die out?  No failure, and no signal's motion grows:
+    the peak-to-peak range of V, h, alpha, q, beta, delta_e and beta_c over
+    the last quarter of the run at most 1 % above that over the quarter
+    before (a slowly converging loop, or one settling to an offset because
+    the gain changed the inversion, passes; a growing mode fails, also one
+    hidden from V and h, like the engine's).  Near the margin the slowest
+    modes (periods up to ~80 s) make the boundary uncertain by a few %."""
+    import warnings
+
+    from ..blocks.trim import trim
+    from ..errors import SimulationError, SingularDecouplingError
+    from ..sim.simulate import simulate
+
+    tp = trim()
+    cmd = (tp.x[0] + 1.0, tp.x[2] + 10.0)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            r = simulate(loop=_perturbed_loop(controller, channel, gain,
+                                              delay, observer_input),
+                         t_final=t_final, command=cmd)
+    except (SimulationError, SingularDecouplingError):
+        return False
+    t = r.time
+    w = t_final / 4
+    last, before = t >= t_final - w, (t >= t_final - 2 * w) & (t < t_final - w)
+    for name in ("V", "h", "alpha", "q", "beta", "delta_e", "beta_c"):
+        y = np.asarray(r.outputs[name])
+        if not np.all(np.isfinite(y)):
+            return False
+        grown, was = np.ptp(y[last]), np.ptp(y[before])
+        if grown > 1.01 * was + 1e-12 * max(1.0, abs(y[-1])):
+            return False
+    return True
+
+
+def _bisect(ok, good, bad, iters):
+    for _ in range(iters):
+        mid = math.sqrt(good * bad) if good > 0 and bad > 0 else \
+            0.5 * (good + bad)
+        if ok(mid):
+            good = mid
+        else:
+            bad = mid
+    return good, bad
+
+
+def simulated_gain_margin(controller: str, channel: int, *, side="high",
+                          k_far: float | None = None, iters: int = 12,
+                          observer_input: str = "actual"
+                          ) -> tuple[float, float]:
+    """The gain on the deviation of plant input ``channel`` (0: delta_e,
+    1: beta_c) at which the nonlinear loop stops converging, by bisection:
+    (last converging, first failing) gain, above 1 (``side='high'``) or
+    below (``'low'``)."""
+    far = k_far if k_far is not None else (20.0 if side == "high" else 0.01)
+
+    def ok(k):
+        return _converges(controller, channel, k,
+                          observer_input=observer_input)
+    if ok(far):
+        return far, math.inf if side == "high" else 0.0
+    return _bisect(ok, 1.0, far, iters)
+
+
+def simulated_delay_margin(controller: str, channel: int, *,
+                           far: float = 2.0, iters: int = 10,
+                           observer_input: str = "actual"
+                           ) -> tuple[float, float]:
+    """The input delay (6th-order Pade) at which the nonlinear loop stops
+    converging: (last converging, first failing) delay [s]."""
+    def ok(d):
+        return _converges(controller, channel, 1.0, d,
+                          observer_input=observer_input)
+    if ok(far):
+        return far, math.inf
+    return _bisect(ok, 0.0, far, iters)

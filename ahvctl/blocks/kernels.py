@@ -1,0 +1,218 @@
+"""Inner-loop kernels of the blocks, in numba-compatible Python.
+
+The kernels below the ``kernels`` marker are copied by
+:mod:`ahvctl.model.generate` into the generated module, after the generated
+``rhs_to``/``rhs_a``, ``lie_terms_to``/``lie_terms_a`` (the model and its
+Lie derivatives on float64 arrays, into a given array or a new one),
+``x_calls_to`` (sin/cos of the state, shared by both) and the layout
+constants (``LIE_B``, ``CHAIN_START``, ``XBAR_INDEX``, ``THRUST_SWITCH``
+...), where ``_jit`` is ``numba.njit`` (``_jit_inline``: inlined into the
+caller; ``_jit_noref``: compiled without reference counting, for
+functions that allocate nothing).
+They are copied, not imported, because numba's on-disk cache tracks only
+the file a function is defined in: kernels in this file calling generated
+code in another would be served stale machine code after the model
+changed.  The generated file's name carries the hash of the model, so
+kernels defined in it are recompiled exactly when the model changes.
+
+This file is also an ordinary module: importing it binds the same names
+from the generated module (``_jit`` as the identity), so that the kernels
+can be read, linted and run as plain Python -- tests/test_performance.py
+checks that the plain and the compiled kernels agree bit for bit, and both
+with the plain-Python reference of the blocks
+(:func:`ahvctl.blocks.plant.plant_rhs`, ``ahvctl.blocks.observer._ndo_rhs``,
+:func:`ahvctl.blocks.controllers.control_law`).
+"""
+
+from math import copysign, sqrt
+
+import numpy as np
+
+from ..model.codegen import compiled as _compiled
+
+_generated = _compiled().module
+rhs_a, rhs_to = _generated.rhs_a, _generated.rhs_to
+lie_terms_a, lie_terms_to = _generated.lie_terms_a, _generated.lie_terms_to
+x_calls_to, N_XC = _generated.x_calls_to, _generated.N_XC
+LIE_B, LIE_A, LIE_LP = _generated.LIE_B, _generated.LIE_A, _generated.LIE_LP
+N_LIE = _generated.N_LIE
+CHAIN_START, N_W = _generated.CHAIN_START, _generated.N_W
+RELATIVE_DEGREES = _generated.RELATIVE_DEGREES
+XBAR_INDEX, THRUST_SWITCH = _generated.XBAR_INDEX, _generated.THRUST_SWITCH
+ENVELOPE_INDEX = _generated.ENVELOPE_INDEX
+
+
+def _jit(f):
+    return f
+
+
+_jit_inline = _jit_noref = _jit
+
+
+# --- kernels ---
+# Plant, observer and controller kernels (from ahvctl/blocks/kernels.py).
+#
+# Each block kernel has two forms: ``*_to`` writes its result into arrays
+# the caller gives (the fused loop allocates them once per run) and
+# ``*_k`` returns a new array (the python-control blocks).  ``*_k`` calls
+# ``*_to``: one implementation of the arithmetic for both paths.
+
+
+@_jit_inline
+def plant_rhs_to(x, u, d, c_low, c_high, xc, out):
+    """Plant right side into out[0:7]: x (7 or more: x[0:7] is read),
+    u = [delta_e, beta_c], d = [d1..d6]; xc: x_calls_to(x)."""
+    c = c_low if x[5] < THRUST_SWITCH else c_high
+    rhs_to(x, u, d, c, xc, out)
+
+
+@_jit_noref
+def _plant_rhs_call(x, u, d, c_low, c_high, xc, out):
+    """plant_rhs_to (and x_calls_to) as a call: the block kernels' copy of
+    the inlined arithmetic, compiled once, without reference counting."""
+    x_calls_to(x, xc)
+    plant_rhs_to(x, u, d, c_low, c_high, xc, out)
+
+
+@_jit
+def plant_rhs_k(x, u, c_low, c_high):
+    """Plant right side: x (7), u = [delta_e, beta_c, d1..d6] (8)."""
+    out = np.empty(7)
+    _plant_rhs_call(x, u[:2], u[2:], c_low, c_high, np.empty(N_XC), out)
+    return out
+
+
+@_jit_inline
+def ndo_rhs_to(s, so, x, ue, k0, k1, k2, c_low, c_high, xc, zero_d, F, out,
+               oo):
+    """NDO right side (eq. 15) into out[oo:oo + 18]: observer state
+    s[so:so + 18] = [w_hat, xbar_hat, w_dot_hat], plant state x[0:7]
+    (xc: x_calls_to(x)), ue = [delta_e, beta_c]; k0, k1, k2 (6) the gains
+    lambda_k L_i^(1/3, 1/2, 1); zero_d six zeros, F (7) a work array."""
+    c = c_low if x[5] < THRUST_SWITCH else c_high
+    rhs_to(x, ue, zero_d, c, xc, F)
+    for i in range(6):
+        j = XBAR_INDEX[i]
+        z1 = s[so + i]
+        e0 = s[so + 6 + i] - x[j]
+        z2 = s[so + 12 + i]
+        v0 = -k0[i] * copysign(abs(e0) ** (2 / 3), e0) + z1
+        e1 = z1 - v0
+        v1 = -k1[i] * copysign(sqrt(abs(e1)), e1) + z2
+        e2 = z2 - v1
+        out[oo + i] = v1
+        out[oo + 6 + i] = v0 + F[j]
+        sign2 = 1.0 if e2 > 0.0 else (-1.0 if e2 < 0.0 else 0.0)
+        out[oo + 12 + i] = -k2[i] * sign2
+
+
+@_jit_noref
+def _ndo_rhs_call(s, x, ue, k0, k1, k2, c_low, c_high, xc, zero_d, F, out):
+    """ndo_rhs_to (and x_calls_to) as a call (see _plant_rhs_call)."""
+    x_calls_to(x, xc)
+    ndo_rhs_to(s, 0, x, ue, k0, k1, k2, c_low, c_high, xc, zero_d, F, out, 0)
+
+
+@_jit
+def ndo_rhs_k(s, u, k0, k1, k2, c_low, c_high):
+    """NDO right side (eq. 15): s (18) = [w_hat, xbar_hat, w_dot_hat],
+    u (9) = [plant state, delta_e, beta_c]; k0, k1, k2 (6) the gains
+    lambda_k L_i^(1/3, 1/2, 1)."""
+    out = np.empty(18)
+    _ndo_rhs_call(s, u, u[7:9], k0, k1, k2, c_low, c_high, np.empty(N_XC),
+                  np.zeros(6), np.empty(7), out)
+    return out
+
+
+@_jit_inline
+def _law_r_k(lt, gains, yr, i):
+    """Output i's part of -B - sum_k c_ik (z_k - yr_i [k = 0])."""
+    z = CHAIN_START[i]
+    ri = -lt[LIE_B + i] - gains[z] * (lt[z] - yr[i])
+    for k in range(1, RELATIVE_DEGREES[i]):
+        ri -= gains[z + k] * lt[z + k]
+    return ri
+
+
+@_jit_inline
+def control_law_to(x, yr, w, wo, gains, weights, c_low, c_high, envelope,
+                   rtol, xc, lt, res):
+    """Eq. (18) for two outputs into res = [delta_e, beta_c, -, det]
+    (res[0:2] written only when ok, res[3] unless outside the envelope);
+    returns the status: 0 ok, 1 a state of ENVELOPE_INDEX outside
+    ``envelope`` = [lo, hi, lo, hi, ...], 2 singular decoupling matrix
+    (|det| <= rtol * product of the rows' 2-norms, as
+    ahvctl.tools.decoupling.decoupling_singular).  yr[0:2] the commands, w[wo:wo + 6]
+    the disturbance estimate; ``gains``: c_i0 .. c_i(rho_i - 1) of each
+    output, at CHAIN_START; ``weights``: rows (k, w_1k, w_2k) of Gamma;
+    xc: x_calls_to(x); lt (N_LIE) a work array."""
+    for n in range(len(ENVELOPE_INDEX)):
+        v = x[ENVELOPE_INDEX[n]]
+        if not (envelope[2 * n] <= v <= envelope[2 * n + 1]):
+            return 1
+    c = c_low if x[5] < THRUST_SWITCH else c_high
+    lie_terms_to(x, c, xc, lt)
+    r1 = _law_r_k(lt, gains, yr, 0)
+    r2 = _law_r_k(lt, gains, yr, 1)
+    for n in range(weights.shape[0]):
+        b = LIE_LP + N_W * int(weights[n, 0])
+        lpw = (lt[b] * w[wo] + lt[b + 1] * w[wo + 1] + lt[b + 2] * w[wo + 2]
+               + lt[b + 3] * w[wo + 3] + lt[b + 4] * w[wo + 4]
+               + lt[b + 5] * w[wo + 5])
+        r1 -= weights[n, 1] * lpw
+        r2 -= weights[n, 2] * lpw
+    a11, a12 = lt[LIE_A], lt[LIE_A + 1]
+    a21, a22 = lt[LIE_A + 2], lt[LIE_A + 3]
+    det = a11 * a22 - a12 * a21
+    res[3] = det
+    scale = sqrt(a11 * a11 + a12 * a12) * sqrt(a21 * a21 + a22 * a22)
+    if not abs(det) > rtol * scale:
+        return 2
+    res[0] = (a22 * r1 - a12 * r2) / det
+    res[1] = (a11 * r2 - a21 * r1) / det
+    return 0
+
+
+@_jit_noref
+def _control_law_call(x, yr, w, gains, weights, c_low, c_high, envelope,
+                      rtol, xc, lt, res):
+    """control_law_to (and x_calls_to) as a call (see _plant_rhs_call)."""
+    x_calls_to(x, xc)
+    return control_law_to(x, yr, w, 0, gains, weights, c_low, c_high,
+                          envelope, rtol, xc, lt, res)
+
+
+@_jit
+def control_law_k(x, yr, w_hat, gains, weights, c_low, c_high, envelope, rtol):
+    """Eq. (18) (see control_law_to).  Returns [delta_e, beta_c, status,
+    det] (zeros where control_law_to writes nothing)."""
+    out = np.zeros(4)
+    out[2] = _control_law_call(x, yr, w_hat, gains, weights, c_low, c_high,
+                               envelope, rtol, np.empty(N_XC),
+                               np.empty(N_LIE), out)
+    return out
+
+
+@_jit_inline
+def elevator_rhs_to(x, xo, cmd, act, out, oo):
+    """Elevator actuator (ahvctl.blocks.actuators) into out[oo:oo + 2]:
+    x[xo:xo + 2] = [delta_e, r], act = [wn, zeta, P, R].  The same
+    operations as actuators._elevator_rhs."""
+    delta, r = x[xo], x[xo + 1]
+    P, R = act[2], act[3]
+    wn, zeta = act[0], act[1]
+    c = min(max(cmd, -P), P)
+    r_dot = wn * wn * (c - delta) - 2.0 * zeta * wn * r
+    if (r >= R and r_dot > 0.0) or (r <= -R and r_dot < 0.0):
+        r_dot = 0.0
+    out[oo] = elevator_rate_k(delta, r, P, R)
+    out[oo + 1] = r_dot
+
+
+@_jit_inline
+def elevator_rate_k(delta, r, P, R):
+    """The surface's rate: clip(r, +-R), 0 against a stop."""
+    rate = min(max(r, -R), R)
+    if (delta >= P and rate > 0.0) or (delta <= -P and rate < 0.0):
+        return 0.0
+    return rate

@@ -1,0 +1,273 @@
+"""Code generation from the symbolic model (needs sympy; run on a cache miss).
+
+:func:`generate_source` derives the plant's right side and the controllers'
+Lie derivatives from :func:`ahvctl.model.symbolic_model` and prints them as
+Python, in two flavours from one ``sympy.cse``: plain floats (the reference)
+and float64 arrays (compiled by numba), with the constants that describe
+their layout (:func:`layout_source`), followed by the kernels of
+``ahvctl/blocks/kernels.py``.  :mod:`ahvctl.model.codegen` caches the result.
+"""
+
+from __future__ import annotations
+
+import re
+from functools import lru_cache
+
+import sympy as sp
+from sympy.printing.pycode import PythonCodePrinter
+
+from ..constants import (
+    DISTURBANCE_NAMES,
+    STATE_NAMES,
+    THRUST_SWITCH_BETA,
+    XBAR_INDEX,
+)
+from ..tools import lie
+from . import equations as model
+from .equations import ENVELOPE_STATES
+from .sources import KERNEL_SOURCES, KERNELS_MARKER, PACKAGE
+
+__all__ = ["lie_terms", "generate_source"]
+
+
+def lie_terms() -> tuple[dict[str, sp.Matrix], tuple[int, ...]]:
+    """The controllers' Lie derivatives of the nominal model, symbolically.
+
+    The input relative degrees rho_i of the outputs are derived
+    (:func:`ahvctl.tools.lie.input_relative_degree`), not assumed.
+
+    Returns
+    -------
+    (dict, tuple)
+        ``z`` (sum rho_i), ``B`` (m), ``A`` (m x m) and ``Lp``
+        (sum rho_i x 6), functions of the state and model-constant symbols;
+        and the degrees (rho_1, ..., rho_m).
+    """
+    M = model.symbolic_model()
+    x, f, g, p = M.x, M.f, M.g, M.p
+    degrees = lie.input_relative_degree(f, g, M.h, x).degrees
+    chains = [lie.relative_degree_chain(h_i, f, x, rho)
+              for h_i, rho in zip(M.h, degrees)]
+    tops = [lie.lie_derivative(chain[-1], f, x) for chain in chains]
+    z = [e for chain in chains for e in chain]
+    A = sp.Matrix.vstack(*[lie.lie_derivative(chain[-1], g, x)
+                           for chain in chains])
+    Lp = sp.Matrix.vstack(*[lie.lie_derivative(e, p, x) for e in z])
+    return ({"z": sp.Matrix(z), "B": sp.Matrix(tops), "A": A, "Lp": Lp},
+            tuple(degrees))
+
+
+def layout_source(degrees: tuple[int, ...], nw: int) -> str:
+    """Constants describing the flat output of ``lie_terms`` (emitted
+    with the generated code, so that its readers never assume it)."""
+    m, nz = len(degrees), sum(degrees)
+    starts = tuple(sum(degrees[:i]) for i in range(m))
+    sizes = {"z": nz, "B": m, "A": m * m, "Lp": nz * nw}
+    bounds, k = {}, 0
+    for name, n in sizes.items():
+        bounds[name] = (k, k + n)
+        k += n
+    env_index = tuple(STATE_NAMES.index(n) for n in ENVELOPE_STATES)
+    return f"""
+#: Input relative degrees (rho_1, ..., rho_m) of the outputs, derived by
+#: ahvctl.tools.lie.input_relative_degree.
+RELATIVE_DEGREES = {degrees!r}
+#: Flat lie_terms output: name -> (start, stop).  z: the linearising
+#: coordinates [h_1, Lf h_1, ..., Lf^(rho_1-1) h_1, h_2, ...]; B: Lf^rho_i h_i;
+#: A: the decoupling matrix, row-major; Lp: L_p of each entry of z (rows in
+#: the order of z, {nw} columns).
+LIE_LAYOUT = {bounds!r}
+#: Length of the flat lie_terms output.
+N_LIE = {k}
+LIE_Z, LIE_B, LIE_A, LIE_LP = {bounds["z"][0]}, {bounds["B"][0]}, \
+    {bounds["A"][0]}, {bounds["Lp"][0]}
+#: First entry of each output's chain in z (also of its gains c_i0 ...).
+CHAIN_START = {starts!r}
+N_W = {nw}
+#: Rows of xbar (the observed states) in x.
+XBAR_INDEX = {tuple(XBAR_INDEX)!r}
+#: Thrust branch switch (beta), ahvctl.constants.THRUST_SWITCH_BETA.
+THRUST_SWITCH = {THRUST_SWITCH_BETA!r}
+#: States checked against the envelope, as indices into x
+#: (ahvctl.model.ENVELOPE_STATES).
+ENVELOPE_INDEX = {env_index!r}
+"""
+
+
+class _Printer(PythonCodePrinter):
+    """Python printer for float code: bare math names, (x*x) for squares."""
+
+    def _print_Pow(self, expr, rational=False):
+        base, exp = expr.as_base_exp()
+        if exp.is_Integer and 2 <= int(exp) <= 4:
+            b = self.parenthesize(base, sp.printing.precedence.PRECEDENCE["Mul"])
+            # parenthesised: the Mul printer puts it after a "/" unbracketed
+            return "(" + "*".join([b] * int(exp)) + ")"
+        if exp.is_Integer and -4 <= int(exp) <= -1:
+            b = self.parenthesize(base, sp.printing.precedence.PRECEDENCE["Mul"])
+            return "1/(" + "*".join([b] * -int(exp)) + ")"
+        return super()._print_Pow(expr, rational=rational)
+
+    def _print_known_func(self, expr):
+        # math.sin(...) -> sin(...): names are imported into the namespace.
+        known = self.known_functions[expr.__class__.__name__]
+        name = known.split(".")[-1]
+        return "{}({})".format(name, ", ".join(map(self._print, expr.args)))
+
+
+@lru_cache(maxsize=8)
+def _cse(outputs: tuple) -> tuple[list, list]:
+    """``sympy.cse`` of a function's outputs (once per generation: both
+    flavours and the search for the state's calls print the same one)."""
+    return sp.cse(list(outputs), symbols=sp.numbered_symbols("t"),
+                  optimizations="basic")
+
+
+def _function_source(name: str, groups: list[tuple[str, tuple]],
+                     outputs: list[sp.Expr], flavor: str = "list",
+                     x_calls: tuple[str, ...] = ()) -> str:
+    """Source of one generated function.
+
+    ``flavor='list'``: arguments are sequences of floats (unpacked), the
+    result a tuple -- fastest in plain CPython.  ``flavor='array'``:
+    arguments are float64 arrays (indexed), the form numba compiles, in
+    two functions: ``<name>_to(..., xc, out)`` writes the result into
+    ``out`` (the fused loop's preallocated buffers: no allocation per
+    call) and takes the values of the ``x_calls`` (functions of the state
+    alone, e.g. ``sin(gamma)``, printed as in the list flavour) from
+    ``xc``, computed once per state by ``x_calls_to`` for every function
+    evaluated there; ``<name>_a(...)`` computes them and returns the result
+    in a new array.  Both flavours print the same ``sympy.cse`` output, so
+    they perform the same floating-point operations in the same order
+    (a call's value does not depend on where it is computed).  The
+    ``_to`` functions are inlined into their callers (numba passes each
+    array argument as seven words: the call cost the fused loop ~10 %).
+    """
+    printer = _Printer({"fully_qualified_modules": False,
+                        "standard": "python3"})
+    replacements, reduced = _cse(tuple(outputs))
+    args = ", ".join(arg for arg, _ in groups)
+    x_arg = groups[0][0]
+    lines = []
+    if flavor == "array":
+        lines += ["@_jit", f"def {name}_a({args}):",
+                  "    xc = np.empty(N_XC)", f"    x_calls_to({x_arg}, xc)",
+                  f"    out = np.empty({len(reduced)})",
+                  f"    {name}_to({args}, xc, out)", "    return out", "", "",
+                  "@_jit_inline", f"def {name}_to({args}, xc, out):"]
+    else:
+        lines.append(f"def {name}({args}):")
+
+    def text(expr):
+        code = printer.doprint(expr)
+        if flavor == "array":
+            for k, call in enumerate(x_calls):
+                code = re.sub(r"(?<![\w.])" + re.escape(call), f"xc[{k}]",
+                              code)
+        return code
+    for arg, symbols in groups:
+        if flavor == "array":
+            lines += [f"    {sym} = {arg}[{k}]" for k, sym in enumerate(symbols)]
+        else:
+            lines.append(f"    {', '.join(map(str, symbols))}, = {arg}")
+    for sym, expr in replacements:
+        lines.append(f"    {sym} = {text(expr)}")
+    if flavor == "array":
+        lines += [f"    out[{k}] = {text(e)}" for k, e in enumerate(reduced)]
+    else:
+        body = ",\n        ".join(printer.doprint(e) for e in reduced)
+        lines.append(f"    return (\n        {body},\n    )")
+    return "\n".join(lines) + "\n"
+
+
+def _state_calls(functions, x: tuple) -> tuple[str, ...]:
+    """The calls of the generated functions whose arguments are states
+    (``sin(gamma)``...), printed, in the order of the states."""
+    printer = _Printer({"fully_qualified_modules": False,
+                        "standard": "python3"})
+    states = set(x)
+    found = set()
+    for outputs in functions:
+        replacements, reduced = _cse(tuple(outputs))
+        for e in [e for _, e in replacements] + list(reduced):
+            for call in e.atoms(sp.Function):
+                if call.args and all(a in states for a in call.args):
+                    found.add(call)
+    order = {s: k for k, s in enumerate(x)}
+    return tuple(printer.doprint(c) for c in sorted(
+        found, key=lambda c: ([order[a] for a in c.args],
+                              type(c).__name__)))
+
+
+def _x_calls_source(x_calls: tuple[str, ...], x: tuple) -> str:
+    """``x_calls_to(x, xc)``: the state's calls, once for every function
+    evaluated at it."""
+    lines = ["#: Calls of functions of the state alone in rhs and lie_terms "
+             "(xc of rhs_to, lie_terms_to).",
+             f"X_CALLS = {x_calls!r}", f"N_XC = {len(x_calls)}", "", "",
+             "@_jit_inline", "def x_calls_to(x, xc):"]
+    lines += [f"    {sym} = x[{k}]" for k, sym in enumerate(x)
+              if any(re.search(rf"\b{sym}\b", c) for c in x_calls)]
+    lines += [f"    xc[{k}] = {c}" for k, c in enumerate(x_calls)]
+    if not x_calls:
+        lines.append("    pass")
+    return "\n".join(lines) + "\n"
+
+
+_HEADER = '''"""Generated by ahvctl.model.codegen from ahvctl.model: do not edit.
+
+rhs, lie_terms: plain-Python reference (sequences of floats in, tuple out).
+rhs_a, lie_terms_a (new arrays), rhs_to, lie_terms_to (into a given array) and
+the kernels below them: the same arithmetic on float64 arrays, compiled with
+numba when it is installed (see ahvctl/blocks/kernels.py).
+"""
+from math import copysign, cos, sin, sqrt, tan
+
+import numpy as np
+
+try:
+    from numba import njit as _njit
+    HAVE_NUMBA = True
+    # numba can cache compiled code only for functions defined in a file
+    _jit = _njit(cache="__file__" in globals(), nogil=True)
+    # small helpers of the fused loop, inlined into their callers
+    _jit_inline = _njit(cache="__file__" in globals(), nogil=True,
+                        inline="always")
+    # functions that allocate nothing, compiled without numba's reference
+    # counting: it would incref every array argument on entry and decref
+    # it on return, which costs the fused loop more than its arithmetic
+    # (the caller holds the arrays, so the callee need not)
+    _jit_noref = _njit(cache="__file__" in globals(), nogil=True,
+                       _nrt=False)
+except ImportError:   # pragma: no cover - numba is optional
+    HAVE_NUMBA = False
+
+    def _jit(f):
+        return f
+
+    _jit_inline = _jit_noref = _jit
+
+'''
+
+
+def generate_source() -> str:
+    """Python source of the generated functions (slow: runs sympy)."""
+    M = model.symbolic_model()
+    exprs, degrees = lie_terms()
+    lie_flat = (list(exprs["z"]) + list(exprs["B"]) + list(exprs["A"])
+                + list(exprs["Lp"]))
+    x_calls = _state_calls([list(M.F), lie_flat], tuple(M.x))
+    parts = [layout_source(degrees, len(DISTURBANCE_NAMES)),
+             _x_calls_source(x_calls, tuple(M.x))]
+    for flavor in ("list", "array"):
+        parts.append(_function_source(
+            "rhs", [("x", M.x), ("u", M.u), ("d", M.d), ("c", M.c)],
+            list(M.F), flavor, x_calls))
+        parts.append(_function_source(
+            "lie_terms", [("x", M.x), ("c", M.c)], lie_flat, flavor,
+            x_calls))
+    kernels = []
+    for name in KERNEL_SOURCES:
+        text = (PACKAGE / name).read_text()
+        kernels.append(text[text.index(KERNELS_MARKER):])
+    return _HEADER + "\n\n".join(parts) + "\n\n" + "\n\n".join(kernels)

@@ -1,0 +1,20 @@
+"""The files the generated module is made from (no imports: read by
+:mod:`ahvctl.model.codegen` for the cache key without loading sympy)."""
+
+from pathlib import Path
+
+__all__ = ["KERNELS_MARKER", "PACKAGE", "KERNEL_SOURCES", "SOURCES"]
+
+#: Line of each kernel source after which its kernels are copied.
+KERNELS_MARKER = "# --- kernels ---"
+#: The package's root directory.
+PACKAGE = Path(__file__).resolve().parent.parent
+#: Files (relative to the package) whose kernels are copied into the
+#: generated module, in order: the blocks' kernels, then the fused loop of
+#: the batch engine, which calls them.  They are read as text, not
+#: imported: numba's disk cache tracks only the file a function is defined
+#: in (see ahvctl/blocks/kernels.py).
+KERNEL_SOURCES = ("blocks/kernels.py", "sim/fused.py")
+#: Files whose text determines the generated module (its cache key).
+SOURCES = ("model/equations.py", "model/codegen.py", "model/generate.py",
+           "tools/lie.py", "constants.py") + KERNEL_SOURCES

@@ -1,0 +1,451 @@
+"""A compiled batch engine: many runs of the same blocks, fused and compiled.
+
+:func:`simulate` runs the Fig. 1 loop through ``ct.input_output_response``;
+about two thirds of a run's time is python-control's own bookkeeping (input
+interpolation, solve_ivp's step loop).  :func:`simulate_batch` runs the
+*same* blocks -- the generated plant, observer, control-law and actuator
+kernels of :mod:`ahvctl.blocks.kernels`, compiled with numba -- in a fused loop
+compiled alongside them (``run_loop_k``), which reproduces, operation for
+operation, what ``ct.input_output_response`` does with
+:class:`ahvctl.tools.solvers.RK4` over the scheduled interconnect: the same
+input samples (:func:`ahvctl.sim.prepare.loop_inputs`), the same linear
+interpolation of them, the same steps and splitting at the thrust-branch
+switch and the disturbance jumps, the same initial state.  Its trajectories
+equal :func:`simulate`'s (tests/test_batch.py: bit for bit on this machine;
+the guarantee is 1e-9 relative).
+
+Covered: the three controllers (``ndobc``, ``baseline``, ``naive``) with
+the paper's or other gains, ideal or limited actuators
+(:class:`~ahvctl.blocks.actuators.ActuatorLimits`), with or without sensor noise
+(:class:`~ahvctl.blocks.actuators.SensorNoise`), either observer input -- every
+loop ``ahvctl sweep`` offers -- with RK4 steps split at switches or not.
+Not covered (a clear error): blocks of one's own, other integration methods.
+Failures are results, not exceptions: ``status`` is ``'ok'``,
+``'envelope'``, ``'singular'``, ``'diverged'`` or ``'non-finite'``, with
+the time and the same message :func:`simulate` would raise.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+import control as ct
+import numpy as np
+
+from ..blocks.actuators import ActuatorLimits, BandLimitedNoise, SensorNoise
+from ..blocks.controllers import GAIN_NAMES, Gains, _law_coefficients, control_law
+from ..blocks.observer import _gains as _ndo_gains
+from ..blocks.trim import trim
+from ..constants import (
+    DEFAULT_DT,
+    NDO_L,
+    NDO_LAMBDA,
+    PERTURBATION_NAMES,
+    SINGULAR_RTOL,
+    STATE_NAMES,
+    W_HAT,
+)
+from ..errors import EnvelopeError, SingularDecouplingError, check_choice
+from ..model.codegen import compiled
+from ..model.equations import branch_constants, envelope_bounds
+from .loop import CONTROLLERS, OBSERVER_INPUTS, closed_loop
+from .scenarios import get_scenario
+from .prepare import initial_state, loop_inputs, plant_state_index, time_grid
+
+__all__ = ["simulate_batch", "BatchResult", "RunView", "STATUSES"]
+
+#: Outcomes of a run.
+STATUSES = ("ok", "envelope", "singular", "diverged", "non-finite")
+_STATUS = {0: "ok", 1: "envelope", 2: "singular", 3: "diverged"}
+#: Switch margin of :class:`ahvctl.tools.solvers.RK4` (its default).
+_MARGIN = 1e-6
+
+
+@dataclass
+class BatchResult:
+    """Runs of one loop configuration over many perturbed plants.
+
+    Attributes
+    ----------
+    time : ndarray (m,)
+        Output grid [s].
+    states : ndarray (n, m, 7)
+        Plant states (order STATE_NAMES); NaN after a failure.
+    inputs : ndarray (n, m, 2)
+        Plant inputs ``delta_e, beta_c`` (after the actuators).
+    commands : ndarray (n, m, 2)
+        Controller outputs ``delta_e_cmd, beta_c_cmd`` (= inputs with ideal
+        actuators).
+    loop_states : ndarray (n, m, nx)
+        Every state of the loop, labels ``state_labels``.
+    status : ndarray (n,) of str
+        ``'ok'``, ``'envelope'``, ``'singular'``, ``'diverged'``,
+        ``'non-finite'``.
+    t_fail : ndarray (n,)
+        Time of the failure [s] (NaN when ok), as simulate() reports it.
+    messages : list of str
+        The error simulate() raises ('' when ok).
+    perturbations : ndarray (n, 7)
+    """
+
+    time: np.ndarray
+    states: np.ndarray
+    inputs: np.ndarray
+    commands: np.ndarray
+    loop_states: np.ndarray
+    status: np.ndarray
+    t_fail: np.ndarray
+    messages: list
+    perturbations: np.ndarray
+    state_labels: list
+    name: str = ""
+    actuators: ActuatorLimits | None = None
+    _rate: np.ndarray | None = field(default=None, repr=False)
+
+    def _rows(self, i: int) -> dict:
+        """Run ``i``'s outputs by name, in simulate()'s order (views)."""
+        X = self.loop_states[i].T
+        labels = self.state_labels
+        rows = {n: X[k] for k, n in enumerate(STATE_NAMES)}
+        rows.update(delta_e=self.inputs[i, :, 0], beta_c=self.inputs[i, :, 1])
+        zero = np.zeros(len(self.time))
+        ndo = [k for k, lb in enumerate(labels) if lb.startswith("ndo_")]
+        for n in W_HAT:
+            rows[n] = zero
+        for k in ndo:
+            rows[labels[k][4:]] = X[k]
+        rows.update(delta_e_cmd=self.commands[i, :, 0],
+                    beta_c_cmd=self.commands[i, :, 1])
+        if self.actuators is not None:
+            rows["delta_e_rate"] = self._rate[i]
+        return rows
+
+    def response(self, i: int) -> ct.TimeResponseData:
+        """Run ``i`` as simulate() returns it (outputs by name: the plant
+        state, ``delta_e, beta_c``, ``w_hat1..6``, ``delta_e_cmd,
+        beta_c_cmd`` and the loop's further outputs)."""
+        rows = self._rows(i)
+        names = list(rows)
+        return ct.TimeResponseData(
+            self.time, np.vstack([rows[n] for n in names]),
+            self.loop_states[i].T, None, output_labels=names,
+            state_labels=list(self.state_labels), sysname=self.name,
+            title=f"ahvctl batch run {i} of {self.name}", return_x=True,
+            issiso=False)
+
+    def view(self, i: int, names=None) -> RunView:
+        """Run ``i`` with the outputs of :meth:`response` (or only those
+        in ``names``), without copying them into a ``TimeResponseData``
+        (for the metrics of many runs)."""
+        rows = self._rows(i)
+        if names is not None:
+            rows = {n: rows[n] for n in names}
+        return RunView(self.time, _Outputs(rows))
+
+
+class _Outputs:
+    """Outputs by name (``outputs['V']``); ``np.asarray`` stacks them in
+    order, as ``TimeResponseData.outputs``."""
+
+    def __init__(self, rows: dict):
+        self._rows = rows
+
+    def __getitem__(self, name):
+        return self._rows[name]
+
+    def __array__(self, dtype=None, copy=None):
+        out = np.vstack(list(self._rows.values()))
+        return out if dtype is None else out.astype(dtype, copy=False)
+
+
+@dataclass
+class RunView:
+    """The ``time`` and ``outputs`` of a run (see BatchResult.view): what
+    :func:`ahvctl.sim.metrics.run_metrics` reads of a response."""
+
+    time: np.ndarray
+    outputs: _Outputs
+
+
+def _config(controller, actuators, sensors, observer_input, gains,
+            ndo_lambda, ndo_L):
+    if not isinstance(controller, str) or controller not in CONTROLLERS:
+        raise ValueError(
+            f"the batch engine runs the controllers {', '.join(CONTROLLERS)}"
+            f" (got {controller!r}); run blocks of one's own with simulate()")
+    check_choice("observer_input", observer_input, OBSERVER_INPUTS)
+    for name, value, kind in (("actuators", actuators, ActuatorLimits),
+                              ("sensors", sensors, SensorNoise)):
+        if value is not None and not isinstance(value, kind):
+            raise ValueError(f"{name} must be an ahvctl.{kind.__name__} or "
+                             f"None, got {type(value).__name__}")
+    return CONTROLLERS[controller]
+
+
+def simulate_batch(scenario, controller: str, perturbations, *,
+                   t_final: float | None = None, dt: float = DEFAULT_DT,
+                   actuators: ActuatorLimits | None = None,
+                   sensors: SensorNoise | None = None,
+                   observer_input: str = "actual",
+                   gains: Gains | None = None, ndo_lambda=NDO_LAMBDA,
+                   ndo_L=NDO_L, resolve_switches: bool = True,
+                   jobs: int | None = 1) -> BatchResult:
+    """Run one scenario and controller over many perturbed plants.
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+        Commands, disturbances, breakpoints and horizon (its own
+        perturbations are replaced by ``perturbations``).
+    controller : {'ndobc', 'baseline', 'naive'}
+    perturbations : array_like (n, 7) or (7,)
+        Relative perturbations, columns in the order of
+        :data:`~ahvctl.constants.PERTURBATION_NAMES`.
+    t_final, dt : float
+        Horizon (default the scenario's) and RK4 step [s].
+    actuators, sensors, observer_input, gains, ndo_lambda, ndo_L
+        As for :func:`ahvctl.sim.loop.closed_loop`.
+    resolve_switches : bool
+        As for :func:`ahvctl.simulate`.
+    jobs : int, optional
+        Worker processes (default 1: in this process; None: all cores).
+
+    Returns
+    -------
+    BatchResult
+
+    Raises
+    ------
+    ValueError
+        Unknown controller or observer input, a perturbation array of the
+        wrong shape or with non-finite values, a bad horizon or step, a
+        trim outside the actuator limits.
+    """
+    compensation = _config(controller, actuators, sensors, observer_input,
+                           gains, ndo_lambda, ndo_L)
+    sc = get_scenario(scenario)
+    P = np.atleast_2d(np.asarray(perturbations, dtype=float))
+    if P.ndim != 2 or P.shape[1] != len(PERTURBATION_NAMES):
+        raise ValueError(f"perturbations must be an (n, 7) array, columns "
+                         f"{', '.join(PERTURBATION_NAMES)}; got shape "
+                         f"{P.shape}")
+    if not np.all(np.isfinite(P)):
+        raise ValueError("perturbations must be finite")
+    tf = sc.t_final if t_final is None else t_final
+    key = repr((sc, controller, float(tf), float(dt), actuators, sensors,
+                observer_input, gains, tuple(map(float, ndo_lambda)),
+                tuple(map(float, ndo_L)), bool(resolve_switches)))
+    spec = _SPECS.get(key)
+    if spec is None:        # the same study's next samples reuse it
+        T = time_grid(tf, dt)
+        T_in, U, jumps = loop_inputs(T, sc.command, sc.disturbance,
+                                     sc.breakpoints, resolve_switches)
+        loop = closed_loop(controller, None, actuators=actuators,
+                           sensors=sensors, observer_input=observer_input,
+                           gains=gains, ndo_lambda=ndo_lambda, ndo_L=ndo_L,
+                           backend="numba")
+        tp = trim()
+        if actuators is not None:
+            from ..blocks.actuators import check_trim_within
+            check_trim_within(actuators, *tp.u)
+        spec = _Spec.build(loop, compensation, gains, ndo_lambda, ndo_L,
+                           actuators, sensors, observer_input, T, T_in, U,
+                           jumps, dt, initial_state(loop, tp.x, tp.u),
+                           resolve_switches)
+        spec.state_labels = list(loop.state_labels)
+        if len(_SPECS) > 32:
+            _SPECS.clear()
+        _SPECS[key] = spec
+    T = spec.T
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")      # outside-the-box warnings
+        for row in P:                        # validate (and warm the cache)
+            branch_constants(row)
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(P)))
+    if jobs == 1:
+        parts = [spec.run(P)]
+    else:
+        chunks = np.array_split(np.arange(len(P)), jobs)
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            parts = list(pool.map(spec.run, [P[c] for c in chunks]))
+    if len(parts) == 1:
+        Y, Uo, status, t_fail, messages = parts[0]
+    else:
+        Y = np.concatenate([p[0] for p in parts])
+        Uo = np.concatenate([p[1] for p in parts])
+        status = np.concatenate([p[2] for p in parts])
+        t_fail = np.concatenate([p[3] for p in parts])
+        messages = [m for p in parts for m in p[4]]
+    rate = None
+    if actuators is not None:
+        e = spec.state_labels.index("elevator_delta_e")
+        rate = _surface_rates(Y[:, :, e], Y[:, :, e + 1], actuators)
+    return BatchResult(
+        time=T, states=Y[:, :, :7], inputs=Uo[:, :, :2],
+        commands=Uo[:, :, 2:], loop_states=Y, status=status, t_fail=t_fail,
+        messages=messages, perturbations=P,
+        state_labels=list(spec.state_labels), name=spec.name,
+        actuators=actuators, _rate=rate)
+
+
+def _surface_rates(delta, r, limits):
+    """The elevator's rate output (actuators._surface_rate), vectorised:
+    clip(r, +-R), zero against a stop (NaN after a failure stays NaN)."""
+    P, R = limits.delta_e_max, limits.delta_e_rate_max
+    rate = np.clip(r, -R, R)
+    stop = ((delta >= P) & (rate > 0.0)) | ((delta <= -P) & (rate < 0.0))
+    return np.where(stop, 0.0, rate)
+
+
+#: Built specifications, by configuration (per process).
+_SPECS: dict = {}
+
+
+@dataclass
+class _Spec:
+    """Everything a worker needs to run samples (picklable)."""
+
+    name: str
+    compensation: str
+    gvals: tuple
+    arrays: dict
+    T: np.ndarray
+    T_in: np.ndarray
+    U: np.ndarray
+    X0: np.ndarray
+    sensors: SensorNoise | None
+    noise_table: np.ndarray
+    jumps: np.ndarray
+    beta_index: int
+    dt: float
+    state_labels: list = field(default_factory=list)
+
+    @classmethod
+    def build(cls, loop, compensation, gains, ndo_lambda, ndo_L, actuators,
+              sensors, observer_input, T, T_in, U, jumps, dt, X0,
+              resolve_switches):
+        cm = compiled()
+        gains = gains or Gains()
+        gvals = tuple(float(getattr(gains, k)) for k in GAIN_NAMES)
+        _, weights = _law_coefficients(gvals, compensation,
+                                       cm.relative_degrees)
+        has_ndo = compensation != "none"
+        k0, k1, k2 = (np.array(k) for k in _ndo_gains(
+            tuple(map(float, ndo_lambda)), tuple(map(float, ndo_L))))
+        c_lo, c_hi = (np.array(c) for c in branch_constants())
+        if actuators is not None:
+            a = actuators
+            act = np.array([a.delta_e_wn, a.delta_e_zeta, a.delta_e_max,
+                            a.delta_e_rate_max, a.beta_c_min, a.beta_c_max])
+        else:
+            act = np.zeros(6)
+        if sensors is not None:
+            src = BandLimitedNoise(sensors.std_vector, sensors.seed,
+                                   sensors.sample_time)
+            n = int(math.ceil(T[-1] / sensors.sample_time)) + 2
+            table = np.array([src._sample(k) for k in range(n)])
+            bias, ts = sensors.bias_vector, float(sensors.sample_time)
+        else:
+            table, bias, ts = np.zeros((1, 7)), np.zeros(7), 1.0
+        beta = plant_state_index(loop.state_labels, "beta")
+        cfg = np.array([has_ndo, actuators is not None, sensors is not None,
+                        observer_input == "command" and actuators is not None],
+                       dtype=np.int64)
+        arrays = dict(cfg=cfg, c_lo=c_lo, c_hi=c_hi, k0=k0, k1=k1, k2=k2,
+                      gains=np.array(gvals),
+                      weights=np.array(weights, dtype=float).reshape(-1, 3),
+                      envelope=envelope_bounds(), act=act, bias=bias, ts=ts)
+        return cls(name=loop.name, compensation=compensation, gvals=gvals,
+                   arrays=arrays, T=T, T_in=np.asarray(T_in, dtype=float),
+                   U=np.ascontiguousarray(U), X0=np.asarray(X0, dtype=float),
+                   sensors=sensors, noise_table=table,
+                   jumps=np.array(jumps, dtype=float),
+                   beta_index=-1 if (beta is None or not resolve_switches)
+                   else int(beta), dt=float(dt))
+
+    def run(self, P: np.ndarray):
+        kernel = compiled().module.run_loop_k
+        a = self.arrays
+        n, m, nx = len(P), len(self.T), len(self.X0)
+        # every row is written when a run is ok, its failure below says
+        # which are NaN otherwise
+        Y = np.empty((n, m, nx))
+        Uo = np.empty((n, m, 4))
+        status = np.empty(n, dtype=object)
+        t_fail = np.full(n, np.nan)
+        messages = []
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for i, row in enumerate(P):
+                lo, hi = (np.array(c) for c in branch_constants(row))
+                progress = np.zeros(4)
+                fail_y = np.zeros(nx)
+                Yi, Ui = Y[i], Uo[i]         # the kernel writes into them
+                try:
+                    code = kernel(
+                        self.T_in, self.U, self.T, self.X0, a["cfg"], lo, hi,
+                        a["c_lo"], a["c_hi"], a["k0"], a["k1"], a["k2"],
+                        a["gains"], a["weights"], a["envelope"],
+                        SINGULAR_RTOL, a["act"], self.noise_table, a["ts"],
+                        a["bias"], self.dt, self.jumps, self.beta_index,
+                        _MARGIN, Yi, Ui, progress, fail_y)
+                    error = None
+                except (ArithmeticError, ValueError) as exc:
+                    code, error = 3, exc
+                st, tf, msg = self._outcome(code, error, progress, fail_y)
+                if st == "ok" and not (np.all(np.isfinite(Yi))
+                                       and np.all(np.isfinite(Ui))):
+                    bad = ~(np.all(np.isfinite(Yi), axis=1)
+                            & np.all(np.isfinite(Ui), axis=1))
+                    st, tf, msg = ("non-finite",
+                                   float(self.T[np.argmax(bad)]),
+                                   "non-finite signal")
+                if st != "ok":           # no outputs after a failure
+                    Yi[int(progress[0]):] = np.nan
+                    Ui[:] = np.nan
+                status[i], t_fail[i] = st, tf
+                messages.append(msg)
+        return Y, Uo, status.astype(str), t_fail, messages
+
+    def _outcome(self, code, error, progress, fail_y):
+        """(status, t_fail, message) as simulate() would report them."""
+        if code == 0:
+            return "ok", math.nan, ""
+        if code in (1, 2):
+            t = float(progress[1])
+            return _STATUS[code], t, self._law_error(t, fail_y)
+        t = float(f"{progress[2]:.10g}")      # RK4 reports the step start
+        what = (f"RK4 right-hand side failed ({type(error).__name__}: "
+                f"{error})" if error is not None else
+                "RK4 state became non-finite (NaN or Inf)")
+        return "diverged", t, (
+            f"{self.name}: {what} in the step from t={progress[2]:.10g} to "
+            f"t={progress[3]:.10g}; the solution diverged.")
+
+    def _law_error(self, t, y):
+        """The message of the error simulate() raises: the reference law
+        evaluated on the failing stage's inputs."""
+        x = y[:7]
+        if self.sensors is not None:
+            src = BandLimitedNoise(self.sensors.std_vector, self.sensors.seed,
+                                   self.sensors.sample_time)
+            x = (x + self.sensors.bias_vector) + src(t)
+        yr = _ufun(self.T_in, self.U, t)[:2]
+        w_hat = y[7:13].tolist() if self.compensation != "none" else None
+        try:
+            control_law(t, x.tolist(), (float(yr[0]), float(yr[1])), w_hat,
+                        self.gvals, self.compensation)
+        except (EnvelopeError, SingularDecouplingError) as exc:
+            return str(exc)
+        return "control law failed"          # pragma: no cover
+
+
+def _ufun(T_in, U, t):
+    """python-control's input interpolation (as its ``ufun``)."""
+    idx = np.clip(np.searchsorted(T_in, t, side="left"), 1, len(T_in) - 1)
+    f = (t - T_in[idx - 1]) / (T_in[idx] - T_in[idx - 1])
+    return U[..., idx - 1] * (1. - f) + U[..., idx] * f

@@ -1,0 +1,465 @@
+"""The batch engine's fused loop, in numba-compatible Python.
+
+Plant, NDO, control law and actuators of the Fig. 1 loop (the block
+kernels of :mod:`ahvctl.blocks.kernels`) integrated with RK4 in one
+compiled function (``run_loop_k``) that reproduces, operation for
+operation, ``ct.input_output_response`` with
+:class:`ahvctl.tools.solvers.RK4` over the scheduled interconnect.
+:mod:`ahvctl.sim.batch` drives it.
+
+As for the block kernels, the code below the ``kernels`` marker is copied
+into the generated module (after the block kernels) and compiled there;
+importing this file binds the plain-Python forms, so that the loop can be
+read, linted and run without numba.
+"""
+
+import numpy as np
+
+from ..blocks.kernels import (  # noqa: F401 - the generated module's names
+    N_LIE,
+    N_XC,
+    THRUST_SWITCH,
+    _jit,
+    _jit_inline,
+    _jit_noref,
+    control_law_to,
+    elevator_rate_k,
+    elevator_rhs_to,
+    ndo_rhs_to,
+    plant_rhs_to,
+    x_calls_to,
+)
+
+# --- kernels ---
+# The fused loop of the batch engine (from ahvctl/sim/fused.py).
+# Status codes of loop_rhs_to / run_loop_k.
+ST_OK, ST_ENVELOPE, ST_SINGULAR, ST_DIVERGED = 0, 1, 2, 3
+
+
+@_jit_inline
+def _search_k(T_in, t, i):
+    """np.searchsorted(T_in, t) (side 'left': the first index with
+    T_in[index] >= t) of a sorted T_in, walking from the guess i (the
+    previous evaluation's index: a step or two away)."""
+    n = T_in.shape[0]
+    if i > n:
+        i = n
+    while i > 0 and T_in[i - 1] >= t:
+        i -= 1
+    while i < n and T_in[i] < t:
+        i += 1
+    return i
+
+
+@_jit_inline
+def input_to(T_in, U, t, out, hint):
+    """python-control's ufun (linear interpolation of the input samples)
+    into out; hint[0]: the last searchsorted index (updated)."""
+    n = T_in.shape[0]
+    idx = _search_k(T_in, t, hint[0])
+    hint[0] = idx
+    if idx < 1:
+        idx = 1
+    elif idx > n - 1:
+        idx = n - 1
+    f = (t - T_in[idx - 1]) / (T_in[idx] - T_in[idx - 1])
+    for j in range(U.shape[0]):
+        out[j] = U[j, idx - 1] * (1. - f) + U[j, idx] * f
+
+
+@_jit_inline
+def measured_to(x, bias, table, ts, t, out):
+    """The sensor block's output (x + bias) + noise(t) into out, with
+    ahvctl.blocks.actuators.BandLimitedNoise at t from its sample table."""
+    s = max(t, 0.0) / ts
+    k = int(np.floor(s))
+    frac = s - k
+    if frac == 0.0:
+        for j in range(7):
+            out[j] = (x[j] + bias[j]) + table[k, j]
+    else:
+        for j in range(7):
+            a = table[k, j]
+            out[j] = (x[j] + bias[j]) + (a + frac * (table[k + 1, j] - a))
+
+
+@_jit_inline
+def loop_signals_to(t, y, T_in, U, cfg, c_lo, c_hi, gains, weights, envelope,
+                    rtol, act, noise, noise_ts, bias, wk):
+    """The Fig. 1 loop's internal signals at (t, y), as the scheduled
+    interconnect forms them, into the work arrays ``wk`` = (u_ext (8),
+    measured state (7), lie terms (N_LIE), law result (4), plant input
+    [delta_e, beta_c] (2), F (7), six zeros, searchsorted hint (1, int),
+    x_calls_to of the plant state and of the measured one (N_XC each;
+    the first serves both without sensor noise)).  ``cfg`` = [has_ndo,
+    has_act, has_noise, ndo_reads_command].  Returns the control law's
+    status."""
+    u_ext, xm, lt, res, u_pl, _, zero6, hint, xc_y, xc_m = wk
+    input_to(T_in, U, t, u_ext, hint)
+    if cfg[2]:
+        measured_to(y, bias, noise, noise_ts, t, xm)
+        x = xm
+        xc = xc_m
+    else:
+        x = y
+        xc = xc_y
+    x_calls_to(x, xc)
+    if cfg[0]:
+        w, wo = y, 7
+    else:
+        w, wo = zero6, 0
+    st = control_law_to(x, u_ext, w, wo, gains, weights, c_lo, c_hi,
+                        envelope, rtol, xc, lt, res)
+    if cfg[1]:
+        e = 25 if cfg[0] else 7
+        u_pl[0] = min(max(y[e], -act[2]), act[2])
+        u_pl[1] = min(max(res[1], act[4]), act[5])
+    else:
+        u_pl[0] = res[0]
+        u_pl[1] = res[1]
+    return st
+
+
+@_jit_noref
+def loop_signals_call(t, y, T_in, U, cfg, c_lo, c_hi, gains, weights,
+                      envelope, rtol, act, noise, noise_ts, bias, wk):
+    """loop_signals_to as a call: the evaluations outside the RK4 stages
+    (at t0 and the output rows), so that the inlined control law and Lie
+    terms are compiled twice, not three times."""
+    return loop_signals_to(t, y, T_in, U, cfg, c_lo, c_hi, gains, weights,
+                           envelope, rtol, act, noise, noise_ts, bias, wk)
+
+
+@_jit_inline
+def loop_rhs_to(t, y, T_in, U, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
+                k0, k1, k2, gains, weights, envelope, rtol, act, noise,
+                noise_ts, bias, wk, dist, dy):
+    """Right side of the fused loop (plant, NDO, elevator) into dy; returns
+    the status.  ``dist`` is wk[0][2:] (the disturbances)."""
+    status = loop_signals_to(t, y, T_in, U, cfg, c_lo, c_hi, gains, weights,
+                             envelope, rtol, act, noise, noise_ts, bias, wk)
+    if status != 0:
+        return status
+    _, xm, _, res, u_pl, F, zero6, _, xc_y, xc_m = wk
+    if cfg[2]:
+        x_calls_to(y, xc_y)
+        x, xc = xm, xc_m            # what the sensor block gives both
+    else:
+        x, xc = y, xc_y
+    plant_rhs_to(y, u_pl, dist, c_plant_lo, c_plant_hi, xc_y, dy)
+    if cfg[0]:
+        ue = res if cfg[3] else u_pl
+        ndo_rhs_to(y, 7, x, ue, k0, k1, k2, c_lo, c_hi, xc, zero6, F, dy, 7)
+    if cfg[1]:
+        e = 25 if cfg[0] else 7
+        elevator_rhs_to(y, e, res[0], act, dy, e)
+    return 0
+
+
+@_jit_inline
+def _dense_point_k(x, H1, H2, K3, K4, y_old, y_new, j):
+    """Component j of ahvctl.tools.solvers.RK4DenseOutput._point at theta = x."""
+    if abs(x - 1.0) <= 1e-12:
+        return y_new[j]
+    if abs(x) <= 1e-12:
+        return y_old[j]
+    x2 = x * x
+    x3 = x2 * x * (2.0 / 3.0)
+    b2 = x2 - x3
+    v = H1[j] * (2.0 * (x - 1.5 * x2 + x3))
+    v += H2[j] * (2.0 * b2)
+    v += K3[j] * b2
+    v += K4[j] * (x3 - 0.5 * x2)
+    v += y_old[j]
+    return v
+
+
+@_jit_inline
+def _switch_value_k(n, t, y, jumps, beta_index):
+    """Switching function n: beta - THRUST_SWITCH (n = 0 when beta_index >=
+    0), then t - t_jump for each jump."""
+    if beta_index >= 0:
+        if n == 0:
+            return y[beta_index] - THRUST_SWITCH
+        return t - jumps[n - 1]
+    return t - jumps[n]
+
+
+@_jit_noref
+def _theta_at_k(level, sign, n, t, h, H1, H2, K3, K4, y_old, y_new, jumps,
+                beta_index):
+    """ahvctl.tools.solvers.RK4 theta_at: bisection for g = level on the step's
+    interpolant.  Returns (lo, hi)."""
+    lo, hi = 0.0, 1.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        tm = t + mid * h
+        if beta_index >= 0 and n == 0:
+            g = _dense_point_k((tm - t) / h, H1, H2, K3, K4, y_old, y_new,
+                               beta_index) - THRUST_SWITCH
+        else:
+            g = _switch_value_k(n, tm, y_old, jumps, beta_index)
+        if sign * (g - level) > 0:
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi
+
+
+@_jit_noref
+def _spacing_k(x):
+    """np.spacing of a non-negative float."""
+    return np.nextafter(x, np.inf) - x
+
+
+@_jit_inline
+def _copy_k(dst, src):
+    """dst[:] = src (a slice assignment would allocate)."""
+    for j in range(dst.shape[0]):
+        dst[j] = src[j]
+
+
+@_jit_inline
+def _store_outputs_k(Uo, i, u_pl, res):
+    """Row i of the outputs: delta_e, beta_c, delta_e_cmd, beta_c_cmd."""
+    Uo[i, 0] = u_pl[0]
+    Uo[i, 1] = u_pl[1]
+    Uo[i, 2] = res[0]
+    Uo[i, 3] = res[1]
+
+
+@_jit
+def run_loop_k(T_in, U, t_out, y0, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
+               k0, k1, k2, gains, weights, envelope, rtol, act, noise,
+               noise_ts, bias, dt, jumps, beta_index, margin, Y, Uo,
+               progress, fail_y):
+    """Integrate the fused loop as solve_ivp does with ahvctl.tools.solvers.RK4.
+
+    The steps, the splitting at switches (thrust branch, disturbance jumps;
+    ``beta_index < 0``: no thrust switch) and the order of every
+    floating-point operation are those of :class:`ahvctl.tools.solvers.RK4`
+    driven by ``ct.input_output_response`` over the scheduled interconnect,
+    so the states on ``t_out`` equal simulate()'s.  Fills ``Y`` (states)
+    and ``Uo`` (delta_e, beta_c, delta_e_cmd, beta_c_cmd) row by row;
+    ``progress`` = [rows written, time of failure, step start, step end],
+    ``fail_y`` the state at which the control law failed.  Returns a status
+    (ST_*).
+
+    The outputs at a row are those of the loop at (t_out[row], Y[row]);
+    where that is a step's start (t, y) exactly -- a row on the step's
+    start, or a row snapped to the end of the previous step -- they are
+    the ones its first stage computed (the same operations on the same
+    numbers); the others are computed after the integration, as
+    python-control does.
+
+    This function allocates the work arrays; ``_run_loop_impl`` (compiled
+    without reference counting) integrates.
+    """
+    n_sw = (1 if beta_index >= 0 else 0) + jumps.shape[0]
+    nx = y0.shape[0]
+    u_ext = np.empty(U.shape[0])
+    wk = (u_ext, np.empty(7), np.empty(N_LIE), np.zeros(4), np.empty(2),
+          np.empty(7), np.zeros(6), np.zeros(1, dtype=np.int64),
+          np.empty(N_XC), np.empty(N_XC))
+    rk = np.zeros((8, nx))
+    rk[0] = y0
+    pend = (np.empty(64), np.zeros(64, dtype=np.bool_),
+            np.zeros(64, dtype=np.bool_))
+    return _run_loop_impl(
+        T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi, k0, k1, k2,
+        gains, weights, envelope, rtol, act, noise, noise_ts, bias, dt, jumps,
+        beta_index, margin, Y, Uo, progress, fail_y, wk, u_ext[2:], rk, pend,
+        np.full(max(n_sw, 1), -10**9), np.zeros(t_out.shape[0],
+                                                 dtype=np.bool_))
+
+
+@_jit_noref
+def _run_loop_impl(T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
+                   k0, k1, k2, gains, weights, envelope, rtol, act, noise,
+                   noise_ts, bias, dt, jumps, beta_index, margin, Y, Uo,
+                   progress, fail_y, wk, dist, rk, pend, last_split,
+                   have_out):
+    """run_loop_k's integration, in the work arrays it allocated: ``wk``
+    (see loop_signals_to), ``dist`` = wk[0][2:], ``rk`` rows y (the
+    initial state), H1, H2, K3, K4, stage state, y_new, stage slope;
+    ``pend`` the pending step ends (times, on-grid and check flags);
+    ``last_split`` (-10**9 per switch), ``have_out`` (False per row)."""
+    t0 = t_out[0]
+    t_bound = t_out[t_out.shape[0] - 1]
+    n_sw = (1 if beta_index >= 0 else 0) + jumps.shape[0]
+    check_any = n_sw > 0
+    chatter = 10
+    merge_tol = 1e-9 * dt + 16.0 * 2.220446049250313e-16 * max(abs(t0),
+                                                               abs(t_bound))
+    pend_t, pend_grid, pend_check = pend
+    n_pend = 0
+    nx = rk.shape[1]
+    y, H1, H2, K3, K4, ys, y_new, f = (rk[0], rk[1], rk[2], rk[3], rk[4],
+                                       rk[5], rk[6], rk[7])
+    res, u_pl = wk[3], wk[4]
+    snapped = -1            # a row set to the last step's end state
+    t = t0
+    k = 0
+    row = 0
+    # python-control evaluates the output at t0 first (its size)
+    st = loop_signals_call(t, y, T_in, U, cfg, c_lo, c_hi, gains, weights,
+                           envelope, rtol, act, noise, noise_ts, bias, wk)
+    if st != 0:
+        progress[1] = t
+        _copy_k(fail_y, y)
+        return st
+    third = 1.0 / 3.0
+    while True:
+        if t >= t_bound:
+            break
+        progress[2] = t
+        if n_pend > 0:
+            t_new = pend_t[0]
+            on_grid = pend_grid[0]
+            check = pend_check[0]
+            for i in range(n_pend - 1):
+                pend_t[i] = pend_t[i + 1]
+                pend_grid[i] = pend_grid[i + 1]
+                pend_check[i] = pend_check[i + 1]
+            n_pend -= 1
+        else:
+            t_new = t0 + (k + 1) * dt
+            if t_bound - t_new <= merge_tol:
+                t_new = t_bound
+            on_grid = True
+            check = check_any
+        for _ in range(12):
+            progress[3] = t_new
+            h = t_new - t
+            h2 = 0.5 * h
+            t_mid = t + h2
+            # the stages of RK4._attempt, element by element (the same
+            # operations as its numpy expressions, without temporaries)
+            for stage in range(4):
+                if stage == 0:
+                    ts, yi = t, y
+                elif stage == 3:
+                    ts, yi = t_new, ys
+                else:
+                    ts, yi = t_mid, ys
+                st = loop_rhs_to(ts, yi, T_in, U, cfg, c_plant_lo,
+                                 c_plant_hi, c_lo, c_hi, k0, k1, k2, gains,
+                                 weights, envelope, rtol, act, noise,
+                                 noise_ts, bias, wk, dist, f)
+                if st != 0:
+                    progress[1] = ts
+                    _copy_k(fail_y, yi)
+                    return st
+                if stage == 0:
+                    if snapped >= 0 and t_out[snapped] == t:
+                        _store_outputs_k(Uo, snapped, u_pl, res)
+                        have_out[snapped] = True
+                    snapped = -1
+                    if row < t_out.shape[0] and t_out[row] == t:
+                        # a row at the step's start (its state: y, as
+                        # the dense output gives it at theta = 0)
+                        _store_outputs_k(Uo, row, u_pl, res)
+                        have_out[row] = True
+                    for j in range(nx):
+                        H1[j] = h2 * f[j]
+                        ys[j] = y[j] + H1[j]
+                elif stage == 1:
+                    for j in range(nx):
+                        H2[j] = h2 * f[j]
+                        ys[j] = y[j] + H2[j]
+                elif stage == 2:
+                    for j in range(nx):
+                        K3[j] = h * f[j]
+                        ys[j] = y[j] + K3[j]
+                else:
+                    for j in range(nx):
+                        K4[j] = h * f[j]
+                        y_new[j] = ((((H2[j] * 2.0 + H1[j]) + K3[j])
+                                     + K4[j] * 0.5) * third) + y[j]
+            finite = True
+            for j in range(nx):
+                if not np.isfinite(y_new[j]):
+                    finite = False
+            if not finite:
+                progress[1] = t
+                return ST_DIVERGED
+            if not check:
+                break
+            # --- RK4._switch_points --------------------------------------
+            best_n = -1
+            best_ta = 0.0
+            best_tb = 0.0
+            for n in range(n_sw):
+                if 0 < k - last_split[n] < chatter:
+                    continue
+                g0 = _switch_value_k(n, t, y, jumps, beta_index)
+                g1 = _switch_value_k(n, t_new, y_new, jumps, beta_index)
+                if not (g0 * g1 < 0.0) or abs(g0) <= margin:
+                    continue
+                sign = 1.0 if g0 > 0 else -1.0
+                ta = _theta_at_k(sign * margin, sign, n, t, h, H1, H2, K3,
+                                 K4, y, y_new, jumps, beta_index)[0]
+                tb = _theta_at_k(-sign * margin, sign, n, t, h, H1, H2, K3,
+                                 K4, y, y_new, jumps, beta_index)[1]
+                if best_n < 0 or ta < best_ta:
+                    best_n, best_ta, best_tb = n, ta, tb
+            if best_n < 0:
+                break
+            last_split[best_n] = k
+            tiny = 1e-9 * dt + 8 * _spacing_k(abs(t) + abs(t_new))
+            pa = t + best_ta * h
+            pb = t + best_tb * h
+            a_in = (pa - t) > tiny and (t_new - pa) > tiny
+            b_in = (pb - t) > tiny and (t_new - pb) > tiny
+            if not a_in and not b_in:
+                break
+            # pending[:0] = rest + [(t_new, on_grid, True)]
+            add = 2 if (a_in and b_in) else 1
+            if n_pend + add > pend_t.shape[0]:      # cannot happen in
+                progress[1] = t                     # practice: 12 splits
+                return ST_DIVERGED                  # per step at most
+            for i in range(n_pend - 1, -1, -1):
+                pend_t[i + add] = pend_t[i]
+                pend_grid[i + add] = pend_grid[i]
+                pend_check[i + add] = pend_check[i]
+            if add == 2:
+                pend_t[0], pend_grid[0], pend_check[0] = pb, False, False
+            pend_t[add - 1] = t_new
+            pend_grid[add - 1] = on_grid
+            pend_check[add - 1] = True
+            n_pend += add
+            if a_in:
+                t_new, on_grid, check = pa, False, True
+            else:
+                t_new, on_grid, check = pb, False, False
+        if on_grid:
+            k += 1
+        # solve_ivp's t_eval: the rows with t_out <= t_new, from the
+        # step's dense output (which snaps to its ends)
+        h = t_new - t
+        while row < t_out.shape[0] and t_out[row] <= t_new:
+            x = (t_out[row] - t) / h
+            if abs(x - 1.0) <= 1e-12:           # the dense output's snap
+                _copy_k(Y[row], y_new)
+                snapped = row
+            else:
+                for j in range(nx):
+                    Y[row, j] = _dense_point_k(x, H1, H2, K3, K4, y, y_new,
+                                               j)
+            row += 1
+            progress[0] = row
+        t = t_new
+        _copy_k(y, y_new)
+    # outputs: the controller (and limits) at each row, as sys._out does
+    for i in range(t_out.shape[0]):
+        if have_out[i]:
+            continue
+        st = loop_signals_call(t_out[i], Y[i], T_in, U, cfg, c_lo, c_hi,
+                               gains, weights, envelope, rtol, act, noise,
+                               noise_ts, bias, wk)
+        if st != 0:
+            progress[1] = t_out[i]
+            _copy_k(fail_y, Y[i])
+            return st
+        _store_outputs_k(Uo, i, u_pl, res)
+    return ST_OK

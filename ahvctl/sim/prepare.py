@@ -1,0 +1,177 @@
+"""Run preparation shared by every engine: the time grid, the sampled
+inputs, the initial state (Remark 3), the switch list, the output order.
+
+:func:`ahvctl.simulate` (``ct.input_output_response`` over the
+interconnect), the sampled-data simulator and the batch engine all prepare
+a run here, so that they start from the same state and read the same
+input samples.
+"""
+
+from __future__ import annotations
+
+import math
+
+import control as ct
+import numpy as np
+
+from ..blocks.observer import plant_state_of, remark3_initial_state
+from ..constants import INPUT_NAMES, STATE_NAMES, W_HAT
+from ..blocks.actuators import COMMANDED
+
+__all__ = ["time_grid", "sample_signal", "loop_inputs", "initial_state",
+           "plant_state_index", "output_order", "with_estimates",
+           "HEAD_OUTPUTS", "JUMP_SHIFT", "JUMP_EPS"]
+
+#: With ``resolve_switches``: a disturbance jump at a breakpoint b is placed
+#: at b + JUMP_SHIFT, as a ramp of 2 * JUMP_EPS (well inside the RK4 switch
+#: margin of 1e-6 s, and off the output grid).
+JUMP_SHIFT = 1e-5
+JUMP_EPS = 1e-7
+
+
+def time_grid(t_final: float, dt: float) -> np.ndarray:
+    """Output grid ``0, dt, ..., t_final``, checking that dt divides it.
+
+    Raises
+    ------
+    ValueError
+        If ``t_final`` or ``dt`` is not positive and finite, ``dt`` exceeds
+        ``t_final`` or does not divide it into a whole number of steps.
+    """
+    for name, value in (("t_final", t_final), ("dt", dt)):
+        if not (isinstance(value, (int, float, np.floating))
+                and math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a positive finite number of "
+                             f"seconds, got {value!r}")
+    n = round(t_final / dt)
+    if n < 1 or abs(n * dt - t_final) > 1e-9 * t_final:
+        raise ValueError(
+            f"dt = {dt:g} s does not divide the horizon t_final = "
+            f"{t_final:g} s into whole steps (t_final/dt = {t_final / dt:g})")
+    return np.linspace(0.0, float(t_final), n + 1)
+
+
+def sample_signal(signal, T: np.ndarray, size: int, name: str) -> np.ndarray:
+    """Sample a constant, a sequence or a callable of time on the grid T.
+
+    Returns an array of shape ``(size, len(T))``; raises ``ValueError`` for
+    wrong shapes or non-finite values (naming ``name``).
+    """
+    if signal is None:
+        return np.zeros((size, len(T)))
+    if callable(signal):
+        out = None
+        try:        # vectorised callables first: one call on the whole grid
+            out = np.asarray(signal(T), dtype=float)
+        except Exception:       # noqa: BLE001 - try point by point below
+            out = None
+        if out is None or out.shape != (size, len(T)):
+            first = np.asarray(signal(float(T[0])), dtype=float)
+            if first.shape != (size,):
+                raise ValueError(
+                    f"{name} must give {size} values per time, got "
+                    f"{first.tolist()} at t = {T[0]:g} s")
+            out = np.array([signal(float(t)) for t in T], dtype=float).T
+    else:
+        out = np.asarray(signal, dtype=float)
+        if out.shape == (size,):
+            out = np.repeat(out[:, None], len(T), axis=1)
+    if out.shape != (size, len(T)):
+        raise ValueError(f"{name} must give {size} values per time, got an "
+                         f"array of shape {out.shape}")
+    if not np.all(np.isfinite(out)):
+        k = int(np.argwhere(~np.isfinite(out))[0][1])
+        raise ValueError(f"{name} is not finite at t = {T[k]:g} s: "
+                         f"{out[:, k].tolist()}")
+    return out
+
+
+def loop_inputs(T: np.ndarray, command, disturbance, breakpoints=(),
+                resolve_jumps: bool = True):
+    """The loop's input samples, as :func:`simulate` passes them.
+
+    Returns
+    -------
+    (T_in, U, jumps)
+        Sample times (the grid ``T``, plus ``jump -+ JUMP_EPS`` around each
+        resolved jump), the inputs ``yr_V, yr_h, d1..d6`` on them (8 x
+        len(T_in)), and the jump times (breakpoints + ``JUMP_SHIFT`` inside
+        the horizon; empty unless ``resolve_jumps``).
+    """
+    T_in, jumps = T, []
+    if resolve_jumps:
+        jumps = sorted(float(b) + JUMP_SHIFT for b in breakpoints
+                       if 0.0 < float(b) + JUMP_SHIFT < T[-1])
+        if jumps:
+            T_in = np.union1d(T, np.concatenate(
+                [np.array(jumps) - JUMP_EPS, np.array(jumps) + JUMP_EPS]))
+    shifted = disturbance
+    if jumps and callable(disturbance):
+        def shifted(t, d=disturbance):
+            return d(np.asarray(t) - JUMP_SHIFT)
+    U = np.vstack([sample_signal(command, T_in, 2, "command"),
+                   sample_signal(shifted, T_in, 6, "disturbance")])
+    return T_in, U, jumps
+
+
+def plant_state_index(labels, name: str) -> int | None:
+    """Index of the loop state holding the plant's ``name`` (not estimates)."""
+    return next((k for k, lb in enumerate(labels)
+                 if "xbar_hat_" not in lb and plant_state_of(lb) == name), None)
+
+
+def initial_state(loop, x_plant, u_plant=None) -> np.ndarray:
+    """Initial state of a loop: the plant at ``x_plant``, observers per
+    Remark 3 (by state name: see
+    :func:`ahvctl.blocks.observer.remark3_initial_state`), and an actuator state
+    named ``<block>_delta_e`` at ``u_plant[0]`` (its rate state at zero)."""
+    X0 = remark3_initial_state(x_plant, loop.state_labels)
+    if u_plant is not None:
+        for k, label in enumerate(loop.state_labels):
+            if label.endswith("_delta_e") and "xbar_hat_" not in label:
+                X0[k] = u_plant[0]
+    return X0
+
+
+#: The outputs every engine returns first, in this order.
+HEAD_OUTPUTS = STATE_NAMES + INPUT_NAMES + W_HAT + COMMANDED
+
+
+def output_order(rows: dict, n: int, exclude=()) -> tuple[list, np.ndarray]:
+    """Outputs of a run in the order every engine returns them.
+
+    Parameters
+    ----------
+    rows : dict of str -> ndarray (n,)
+        The loop's outputs by name (further outputs in this order).
+    n : int
+        Length of the time grid.
+    exclude : iterable of str
+        Names left out of the further outputs.
+
+    Returns
+    -------
+    (labels, array)
+        :data:`HEAD_OUTPUTS` (``w_hat1..6`` zero for a loop without
+        observer; ``delta_e_cmd, beta_c_cmd`` equal to ``delta_e, beta_c``
+        without actuators), then the loop's further outputs.
+    """
+    head = list(HEAD_OUTPUTS)
+    skip = set(head) | set(exclude)
+    extra = [k for k in rows if k not in skip]
+    alias = dict(zip(COMMANDED, INPUT_NAMES))
+    zero = np.zeros(n)
+    out = [rows[k] if k in rows else rows.get(alias.get(k), zero)
+           for k in head + extra]
+    return head + extra, np.vstack(out)
+
+
+def with_estimates(resp: ct.TimeResponseData, loop) -> ct.TimeResponseData:
+    """A response of ``loop`` with its outputs in :func:`output_order`."""
+    rows = {k: resp.outputs[i] for i, k in enumerate(resp.output_labels)}
+    labels, Y = output_order(rows, len(resp.time))
+    return ct.TimeResponseData(
+        resp.time, Y, resp.states, resp.inputs,
+        output_labels=labels, state_labels=resp.state_labels,
+        input_labels=list(resp.input_labels), sysname=loop.name,
+        title=f"ahvctl simulation of {loop.name}", return_x=True)

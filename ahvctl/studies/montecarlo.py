@@ -1,0 +1,351 @@
+"""Monte Carlo robustness: how likely is each design to fail?
+
+A robustness claim over the paper's box ``|Delta| <= 0.25`` is a statement
+about a distribution (the stochastic-robustness view: Stengel & Ray 1991;
+Wang & Stengel judged NDI designs for this vehicle so).  This module
+samples the seven relative perturbations, runs every sample with every
+controller on the compiled batch engine (:mod:`ahvctl.sim.batch`), streams one
+CSV row per run to ``montecarlo.csv`` as runs finish (:mod:`ahvctl.tools.runner`:
+an interrupted study keeps every finished row, ``resume`` runs only what is
+missing), and summarises:
+
+* per controller: runs, failures, the probability of failure with its 95 %
+  Wilson score interval, quantiles of the end errors;
+* the share of each parameter in the variance of the altitude error and in
+  failure: first-order Sobol indices estimated from the given samples
+  (SALib's binned given-data estimator, Plischke 2010, which needs no
+  special sampling design);
+* figures: probability of failure with intervals, the failing samples in
+  the plane of the two most influential parameters, histograms of the end
+  errors.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..constants import DEFAULT_DT, PAPER_PERTURBATION_BOUND, PERTURBATION_NAMES
+from ..errors import check_choice
+from ..sim.metrics import METRIC_FIELDS
+from ..tools.runner import RowFile, run_tasks
+
+__all__ = ["DISTRIBUTIONS", "sample_perturbations", "wilson_interval",
+           "run_montecarlo", "summarize", "montecarlo_figures", "CSV_FIELDS"]
+
+DISTRIBUTIONS = ("uniform", "normal")
+#: Samples per task: one, so every finished run's row is on disk (the
+#: batch engine caches its set-up per process, a task costs one run).
+BLOCK = 1
+_METRICS = [f for f in METRIC_FIELDS if f not in ("scenario", "controller")]
+#: Columns of montecarlo.csv.
+CSV_FIELDS = (("sample",) + PERTURBATION_NAMES
+              + ("controller", "status", "t_fail", "max_err_V", "max_err_h")
+              + tuple(_METRICS) + ("message",))
+
+
+def sample_perturbations(n: int, distribution: str = "uniform",
+                         bound: float = PAPER_PERTURBATION_BOUND,
+                         seed: int = 0) -> np.ndarray:
+    """Random relative perturbations of the seven parameters.
+
+    Parameters
+    ----------
+    n : int
+        Number of samples (>= 1).
+    distribution : {'uniform', 'normal'}
+        Uniform in [-bound, bound], or normal with sigma = bound / 3
+        truncated to [-bound, bound].
+    bound : float
+        In (0, 1): a relative perturbation of -1 would make a mass or an
+        area zero.
+    seed : int
+
+    Returns
+    -------
+    ndarray (n, 7)
+        Columns in the order of PERTURBATION_NAMES.
+    """
+    check_choice("distribution", distribution, DISTRIBUTIONS)
+    if not (isinstance(n, (int, np.integer)) and n >= 1):
+        raise ValueError(f"the number of samples must be at least 1, got {n!r}")
+    if not (math.isfinite(bound) and 0 < bound < 1):
+        raise ValueError(f"bound = {bound} must lie in (0, 1)")
+    rng = np.random.default_rng(seed)
+    shape = (int(n), len(PERTURBATION_NAMES))
+    if distribution == "uniform":
+        return rng.uniform(-bound, bound, shape)
+    from scipy.stats import truncnorm
+    return truncnorm.rvs(-3.0, 3.0, loc=0.0, scale=bound / 3.0, size=shape,
+                         random_state=rng)
+
+
+def wilson_interval(k: int, n: int, z: float = 1.959963984540054
+                    ) -> tuple[float, float]:
+    """95 % Wilson score interval of a binomial proportion k/n."""
+    if n <= 0:
+        return (math.nan, math.nan)
+    p = k / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def _task(task):
+    """Run one block of samples with one controller: its CSV rows (the
+    records of :func:`ahvctl.studies.sweep._record`, from views of the batch
+    engine's runs: no TimeResponseData per run)."""
+    from ..sim.batch import simulate_batch
+    from ..sim.scenarios import get_scenario
+    from .sweep import _metric_signals, _record
+
+    indices, P, controller, scenario, t_final, dt, actuators, sensors = task
+    sc = get_scenario(scenario)
+    b = simulate_batch(sc, controller, P, t_final=t_final, dt=dt,
+                       actuators=actuators, sensors=sensors)
+    # the signals run_metrics reads (an ok run's are all finite: the batch
+    # engine checks every state and input)
+    names = _metric_signals(actuators)
+    rows = []
+    for i, index in enumerate(indices):
+        if b.status[i] == "ok":
+            record, _ = _record(index, P[i], controller, sc,
+                                b.view(i, names), actuators=actuators)
+        else:
+            record, _ = _record(index, P[i], controller, sc, failure=(
+                str(b.status[i]), float(b.t_fail[i]), b.messages[i]))
+        row = dict(record)
+        row["status"] = row.pop("outcome")
+        row["max_err_V"] = row["max_error_last20_V"]
+        row["max_err_h"] = row["max_error_last20_h"]
+        rows.append(row)
+    return rows
+
+
+def _config(samples, distribution, bound, seed, scenario, controllers,
+            t_final, dt, actuators, sensors) -> dict:
+    from dataclasses import asdict
+    return {"command": "montecarlo", "samples": int(samples),
+            "distribution": distribution, "bound": float(bound),
+            "seed": int(seed), "scenario": scenario,
+            "controllers": list(controllers), "t_final": float(t_final),
+            "dt": float(dt),
+            "actuators": None if actuators is None else asdict(actuators),
+            "sensors": None if sensors is None else
+            {**asdict(sensors), "std": dict(sensors.std),
+             "bias": dict(sensors.bias)}}
+
+
+def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
+                   bound: float = PAPER_PERTURBATION_BOUND, seed: int = 0,
+                   scenario: str = "nominal",
+                   controllers=("ndobc", "baseline", "naive"),
+                   t_final: float = 100.0, dt: float = DEFAULT_DT,
+                   jobs: int | None = None, scheduler: str | None = None,
+                   resume: bool = False, actuators=None, sensors=None,
+                   progress: bool = True) -> list[dict]:
+    """Run (or continue) a Monte Carlo study into ``out_dir``.
+
+    Writes ``montecarlo.csv`` (streamed, then sorted by sample and
+    controller), ``montecarlo.csv.config.json``, ``summary.json`` and the
+    figures.  Returns the rows.
+
+    Raises
+    ------
+    ValueError
+        Bad distribution, bound, sample count, controller or scenario.
+    ahvctl.tools.runner.ConfigMismatch
+        ``resume`` into a study of another configuration, or a non-empty
+        results file without ``resume``.
+    ahvctl.tools.runner.StudyInterrupted
+        Stopped by SIGINT/SIGTERM (every finished row is on disk).
+    """
+    from ..sim.loop import CONTROLLERS
+    from ..sim.scenarios import get_scenario
+    from ..sim.prepare import time_grid
+    from .sweep import _warm_batch
+
+    P = sample_perturbations(samples, distribution, bound, seed)
+    bad = [c for c in controllers if c not in CONTROLLERS]
+    if bad or not controllers:
+        raise ValueError(f"unknown controller(s) {bad}; valid: "
+                         f"{', '.join(CONTROLLERS)}")
+    get_scenario(scenario)
+    time_grid(t_final, dt)
+    out = Path(out_dir)
+    rowfile = RowFile(out / "montecarlo.csv", CSV_FIELDS,
+                      _config(samples, distribution, bound, seed, scenario,
+                              controllers, t_final, dt, actuators, sensors),
+                      resume=resume)
+    done = rowfile.done(lambda r: (int(r["sample"]), r["controller"]))
+    tasks = []
+    for c in controllers:
+        todo = [i for i in range(len(P)) if (i, c) not in done]
+        for start in range(0, len(todo), BLOCK):
+            idx = todo[start:start + BLOCK]
+            tasks.append((idx, P[idx], c, scenario, t_final, dt, actuators,
+                          sensors))
+    total = len(P) * len(controllers)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=total, initial=len(done), unit="run",
+                   desc="montecarlo", dynamic_ncols=True)
+
+    def on_result(k, rows):
+        for row in rows:
+            rowfile.append(row)
+        if bar is not None:
+            bar.update(len(rows))
+    def on_lost(k):
+        idx, P_k, c = tasks[k][0], tasks[k][1], tasks[k][2]
+        rows = []
+        for i, row in zip(idx, P_k):
+            r = {"sample": i, **dict(zip(PERTURBATION_NAMES, map(float, row))),
+                 "controller": c, "status": "worker_lost",
+                 "t_fail": math.nan, "max_err_V": math.nan,
+                 "max_err_h": math.nan,
+                 "message": "the worker running this run died twice"}
+            r.update({f: math.nan for f in _METRICS})
+            rows.append(r)
+        return rows
+
+    try:
+        run_tasks(_task, tasks, on_result, jobs=jobs, scheduler=scheduler,
+                  initializer=lambda: _warm_batch(controllers),
+                  on_lost=on_lost)
+    finally:
+        if bar is not None:
+            bar.close()
+        rowfile.close()
+    order = {c: n for n, c in enumerate(controllers)}
+    rows = rowfile.finish(lambda r: (int(r["sample"]), order[r["controller"]]))
+    summary = summarize(rows, controllers, config=rowfile.config)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    montecarlo_figures(rows, summary, out)
+    return rows
+
+
+def _floats(rows, key):
+    return np.array([float(r[key]) for r in rows])
+
+
+def summarize(rows: list[dict], controllers, config: dict | None = None
+              ) -> dict:
+    """Per controller: runs, failures, probability of failure with its 95 %
+    Wilson interval, quantiles of ``|end error|``; and first-order Sobol
+    indices of the parameters for ``|e_h|`` (ok runs) and failure."""
+    out = {"config": config, "controllers": {}}
+    for c in controllers:
+        rs = [r for r in rows if r["controller"] == c]
+        n = len(rs)
+        fails = sum(r["status"] != "ok" for r in rs)
+        ok = [r for r in rs if r["status"] == "ok"]
+        lo, hi = wilson_interval(fails, n)
+        entry = {"runs": n, "failures": fails,
+                 "p_fail": fails / n if n else math.nan,
+                 "p_fail_95": [lo, hi],
+                 "failures_by_status": {
+                     s: sum(r["status"] == s for r in rs)
+                     for s in sorted({r["status"] for r in rs} - {"ok"})}}
+        for key in ("end_error_V", "end_error_h", "max_err_h"):
+            v = np.abs(_floats(ok, key)) if ok else np.array([])
+            entry[f"abs_{key}_quantiles"] = {
+                q: (float(np.quantile(v, float(q) / 100)) if v.size
+                    else None) for q in ("50", "90", "99")}
+        entry["sensitivity"] = _sensitivity(rs, ok)
+        out["controllers"][c] = entry
+    return out
+
+
+def _sensitivity(rs, ok) -> dict:
+    """First-order Sobol indices of ``|e_h|`` over the ok runs and of the
+    failure indicator over all runs, from the given samples (SALib's
+    ``sobol_first``, the binned estimator of Var(E[Y | X_i]) / Var(Y) of
+    Plischke 2010, with SALib's choice of the number of bins)."""
+    from SALib.analyze.delta import sobol_first
+
+    res = {}
+    for name, subset, y in (
+            ("abs_max_err_h", ok, lambda r: abs(float(r["max_err_h"]))),
+            ("failure", rs, lambda r: float(r["status"] != "ok"))):
+        Y = np.array([y(r) for r in subset])
+        if len(subset) < 50 or np.ptp(Y) == 0:
+            res[name] = None            # too few samples, or no variation
+            continue
+        X = np.array([[float(r[k]) for k in PERTURBATION_NAMES]
+                      for r in subset])
+        N = len(Y)
+        M = min(math.ceil(N ** (2 / (7 + math.tanh((1500 - N) / 500)))), 48)
+        edges = np.linspace(0, N, M + 1)
+        res[name] = {k: float(sobol_first(Y, X[:, i], edges))
+                     for i, k in enumerate(PERTURBATION_NAMES)}
+    return res
+
+
+def montecarlo_figures(rows, summary, out_dir, dpi: int = 110) -> list[str]:
+    """pfail.png, failures.png, end_errors.png in ``out_dir``."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    ctrls = list(summary["controllers"])
+    paths = []
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    p = [summary["controllers"][c]["p_fail"] for c in ctrls]
+    ci = np.array([summary["controllers"][c]["p_fail_95"] for c in ctrls])
+    ax.errorbar(range(len(ctrls)), p, capsize=6, fmt="o",
+                yerr=np.maximum(0.0, [np.array(p) - ci[:, 0],
+                                      ci[:, 1] - np.array(p)]))
+    ax.set_xticks(range(len(ctrls)), ctrls)
+    ax.set_ylabel("probability of failure")
+    n = summary["controllers"][ctrls[0]]["runs"]
+    ax.set_title(f"{n} samples, 95 % Wilson intervals")
+    fig.tight_layout()
+    paths.append(str(out / "pfail.png"))
+    fig.savefig(paths[-1], dpi=dpi)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, len(ctrls), figsize=(4 * len(ctrls), 3.8),
+                             squeeze=False)
+    for ax, c in zip(axes[0], ctrls):
+        rs = [r for r in rows if r["controller"] == c]
+        sens = summary["controllers"][c]["sensitivity"]
+        s = sens.get("failure") or sens.get("abs_max_err_h") or {}
+        pair = (sorted(s, key=s.get, reverse=True)[:2] if s
+                else list(PERTURBATION_NAMES[:2]))
+        X = np.array([[float(r[k]) for k in pair] for r in rs])
+        bad = np.array([r["status"] != "ok" for r in rs])
+        ax.scatter(X[~bad, 0], X[~bad, 1], s=3, c="0.7", label="ok")
+        ax.scatter(X[bad, 0], X[bad, 1], s=6, c="C3", label="failed")
+        ax.set_xlabel(pair[0])
+        ax.set_ylabel(pair[1])
+        ax.set_title(f"{c}: {bad.sum()} failures")
+        ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    paths.append(str(out / "failures.png"))
+    fig.savefig(paths[-1], dpi=dpi)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for c in ctrls:
+        ok = [r for r in rows if r["controller"] == c and r["status"] == "ok"]
+        for ax, key, unit in ((axes[0], "end_error_V", "ft/s"),
+                              (axes[1], "end_error_h", "ft")):
+            v = np.abs(_floats(ok, key))
+            v = v[v > 0]
+            if v.size:
+                ax.hist(np.log10(v), bins=50, histtype="step", label=c)
+            ax.set_xlabel(f"log10 |{key}| [{unit}]")
+    axes[0].set_ylabel("runs")
+    axes[0].legend()
+    fig.tight_layout()
+    paths.append(str(out / "end_errors.png"))
+    fig.savefig(paths[-1], dpi=dpi)
+    plt.close(fig)
+    return paths

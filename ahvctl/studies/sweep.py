@@ -1,0 +1,599 @@
+"""Robustness sweeps over the paper's uncertainty box.
+
+The paper shows two corners of the seven-dimensional box ``|Delta| <= 0.25``
+(all +0.25, all -0.25).  A sweep runs, for every sample of the box and
+every chosen controller, one closed-loop run from the nominal trim with the
+paper's commands (optionally under the Fig. 2 disturbances), and records
+the metrics of :mod:`ahvctl.sim.metrics` and an *outcome*:
+
+``ok``            the run finished;
+``envelope``      the state left the model's envelope (diverging run);
+``singular``      the decoupling matrix A(x) became singular;
+``diverged``      the integration produced a non-finite state;
+``non-finite``    the run finished but a signal is not finite;
+
+with the time of the failure.  A failing run never stops the sweep.
+
+Samples: :func:`box_corners` (all 2^7 = 128 corners) and
+:func:`box_samples` (seeded Latin hypercube or scrambled Sobol points from
+``scipy.stats.qmc``).  Runs go through the compiled batch engine
+(:mod:`ahvctl.sim.batch`, default) or one :func:`ahvctl.simulate` each
+(``engine='interconnect'``), with identical rows; they are spread over
+local processes by default, or over a Dask cluster
+(``scheduler='tcp://...'``); results come back in the order of the
+samples, whatever ran them.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+import os
+import sys
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..constants import PAPER_PERTURBATION_BOUND, PERTURBATION_NAMES
+from ..errors import (
+    EnvelopeError,
+    SimulationError,
+    SingularDecouplingError,
+    check_choice,
+)
+from ..sim.metrics import METRIC_FIELDS, run_metrics
+from ..sim.scenarios import get_scenario, run_scenario, warm_up
+from ..tools.solvers import DEFAULT_DT
+
+__all__ = ["box_corners", "box_samples", "SweepResult", "run_sweep",
+           "run_sweep_study", "load_sweep",
+           "OUTCOMES", "ENGINES", "write_sweep_csv", "summary_table",
+           "sweep_figures", "text_progress"]
+
+OUTCOMES = ("ok", "envelope", "singular", "diverged", "non-finite",
+            "worker_lost")
+#: Every this many samples of a run are kept for the envelope figure.
+TRACE_STRIDE = 10
+
+
+def box_corners(bound: float = PAPER_PERTURBATION_BOUND) -> np.ndarray:
+    """All 2^7 corners of the box ``|Delta_k| <= bound`` (128 x 7).
+
+    Order: ``itertools.product((-bound, +bound), repeat=7)`` over
+    :data:`~ahvctl.constants.PERTURBATION_NAMES`, so corner 0 is all
+    ``-bound`` (the paper's case II) and corner 127 all ``+bound`` (case I).
+    """
+    return np.array(list(itertools.product((-bound, bound),
+                                           repeat=len(PERTURBATION_NAMES))))
+
+
+def box_samples(n: int, seed: int = 0, method: str = "lhs",
+                bound: float = PAPER_PERTURBATION_BOUND) -> np.ndarray:
+    """``n`` space-filling samples of the box (n x 7), reproducible by seed.
+
+    Parameters
+    ----------
+    n : int
+        Number of samples (>= 1).
+    seed : int
+        Seed of the generator.
+    method : {'lhs', 'sobol'}
+        Latin hypercube or scrambled Sobol (``scipy.stats.qmc``).
+    bound : float
+        Half-width of the box.
+    """
+    from scipy.stats import qmc
+
+    if not (isinstance(n, (int, np.integer)) and n >= 1):
+        raise ValueError(f"number of samples must be a positive integer, "
+                         f"got {n!r}")
+    d = len(PERTURBATION_NAMES)
+    if method == "lhs":
+        sampler = qmc.LatinHypercube(d=d, seed=seed)
+    elif method == "sobol":
+        sampler = qmc.Sobol(d=d, scramble=True, seed=seed)
+    else:
+        raise ValueError(f"unknown sampling method {method!r}; valid: lhs, "
+                         "sobol")
+    return qmc.scale(sampler.random(n), -bound, bound)
+
+
+@dataclass
+class SweepResult:
+    """Results of a sweep, one row per (sample, controller), in order.
+
+    Attributes
+    ----------
+    deltas : ndarray (n_samples, 7)
+        The samples.
+    records : list of dict
+        One per run: ``sample``, the seven deltas, ``controller``,
+        ``outcome``, ``t_fail`` and the metrics (NaN for failed runs).
+    time : ndarray
+        Times of the kept error traces.
+    traces : dict
+        ``{(sample, controller): (e_V, e_h)}`` on ``time`` (ok runs only).
+    """
+
+    deltas: np.ndarray
+    records: list
+    time: np.ndarray
+    traces: dict = field(default_factory=dict)
+    scenario: str = "nominal"
+
+    def controllers(self) -> list[str]:
+        return list(dict.fromkeys(r["controller"] for r in self.records))
+
+
+#: Engines :func:`run_sweep` can run on.
+ENGINES = ("batch", "interconnect")
+#: Samples per batch-engine task: one, so every finished run's row is on
+#: disk when a study stops (the engine caches its set-up per process).
+BATCH_BLOCK = 1
+
+
+def _metric_names():
+    return [f for f in METRIC_FIELDS if f not in ("scenario", "controller")]
+
+
+#: Outputs ahvctl.sim.metrics.run_metrics reads (and delta_e_rate with
+#: actuators): all that _record needs of a run.
+_METRIC_SIGNALS = ("V", "h", "delta_e", "beta_c", "beta_c_cmd")
+
+
+def _metric_signals(actuators) -> tuple:
+    return _METRIC_SIGNALS + (("delta_e_rate",) if actuators is not None
+                              else ())
+
+
+def _record(index, deltas, controller, sc, resp=None, failure=None,
+            actuators=None):
+    """One sweep row from a finished run or a failure ``(outcome, t,
+    message)``, and the error trace of a finished run."""
+    pert = dict(zip(PERTURBATION_NAMES, map(float, deltas)))
+    record = {"sample": index, **pert, "controller": controller,
+              "outcome": "ok", "t_fail": math.nan, "message": ""}
+    if failure is None and resp is not None:
+        y = np.asarray(resp.outputs)
+        if not np.all(np.isfinite(y)):
+            k = int(np.argwhere(~np.isfinite(y))[0][1])
+            failure = ("non-finite", float(resp.time[k]), "non-finite signal")
+    if failure is not None:
+        outcome, t, message = failure
+        record.update(outcome=outcome, t_fail=t,
+                      message=message.splitlines()[0][:200])
+        record.update({f: math.nan for f in _metric_names()})
+        return record, None
+    m = run_metrics(resp, sc.command, scenario=sc.name,
+                    controller=controller, actuators=actuators)
+    record.update({f: getattr(m, f) for f in _metric_names()})
+    trace = (np.asarray(resp.outputs["V"])[::TRACE_STRIDE] - sc.command[0],
+             np.asarray(resp.outputs["h"])[::TRACE_STRIDE] - sc.command[1])
+    return record, trace
+
+
+def _one_run(task):
+    """Run one sample with one controller (simulate()); never raises for a
+    failed run."""
+    (index, deltas, controller, scenario, t_final, dt, actuators, sensors,
+     sampling) = task
+    sc = get_scenario(scenario)
+    pert = dict(zip(PERTURBATION_NAMES, map(float, deltas)))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")     # outside-the-box warnings
+            resp = run_scenario(sc, controller, t_final=t_final, dt=dt,
+                                perturbations=pert, actuators=actuators,
+                                sensors=sensors, **(sampling or {}))
+    except (EnvelopeError, SingularDecouplingError, SimulationError) as exc:
+        outcome = ("envelope" if isinstance(exc, EnvelopeError)
+                   else "singular" if isinstance(exc, SingularDecouplingError)
+                   else "diverged")
+        return [_record(index, deltas, controller, sc, failure=(
+            outcome, exc.t if exc.t is not None else math.nan, str(exc)))]
+    return [_record(index, deltas, controller, sc, resp,
+                    actuators=actuators)]
+
+
+def _batch_block(task):
+    """Run a block of samples with one controller on the batch engine."""
+    from ..sim.batch import simulate_batch
+
+    # (a ninth item, the sampled-data options, is always None here)
+    indices, P, controller, scenario, t_final, dt, actuators, sensors = task[:8]
+    sc = get_scenario(scenario)
+    b = simulate_batch(sc, controller, P, t_final=t_final, dt=dt,
+                       actuators=actuators, sensors=sensors)
+    out = []
+    names = _metric_signals(actuators)
+    for i, index in enumerate(indices):
+        if b.status[i] == "ok":         # a view: no TimeResponseData per run
+            out.append(_record(index, P[i], controller, sc,
+                               b.view(i, names), actuators=actuators))
+        else:
+            out.append(_record(index, P[i], controller, sc, failure=(
+                str(b.status[i]), float(b.t_fail[i]), b.messages[i])))
+    return out
+
+
+def run_sweep(deltas: np.ndarray, controllers: Sequence[str] = (
+        "ndobc", "baseline", "naive"), *, scenario: str = "nominal",
+        t_final: float = 100.0, dt: float = DEFAULT_DT,
+        jobs: int | None = None, scheduler: str | None = None,
+        progress: Callable[[int, int, int], None] | None = None,
+        actuators=None, sensors=None, engine: str = "batch",
+        sampling: dict | None = None) -> SweepResult:
+    """Run every sample of the box with every controller.
+
+    Parameters
+    ----------
+    deltas : array_like (n, 7)
+        Samples (see :func:`box_corners`, :func:`box_samples`).
+    controllers : sequence of str
+        Controllers to compare (``'ndobc'``, ``'baseline'``, ``'naive'``).
+    scenario : str
+        Commands and external disturbances (``'nominal'``: commands only,
+        ``'disturbance'``: with the Fig. 2 disturbances).  Its own
+        perturbations are replaced by each sample.
+    t_final, dt : float
+        Horizon and step of each run [s].
+    jobs : int, optional
+        Local worker processes (default: all cores; 1 runs in-process).
+    scheduler : str, optional
+        Address of a Dask distributed scheduler; the runs go there instead.
+    progress : callable, optional
+        ``progress(done, total, failures)`` as runs finish.
+    actuators : ActuatorLimits, optional
+    sensors : SensorNoise, optional
+        Actuator and sensor blocks in every run (see
+        :func:`ahvctl.sim.loop.closed_loop`); default the paper's ideal loop.
+    engine : {'batch', 'interconnect'}
+        ``'batch'`` (default): the compiled batch engine
+        (:func:`ahvctl.sim.batch.simulate_batch`), blocks of
+        :data:`BATCH_BLOCK` samples per task; ``'interconnect'``: one
+        :func:`ahvctl.simulate` per run.  The rows are identical.
+    sampling : dict, optional
+        ``sample_time=`` (and ``observer=``, ``delay=``) of
+        :func:`ahvctl.simulate`: the sampled-data loop, which only the
+        ``'interconnect'`` engine runs.
+
+    Returns
+    -------
+    SweepResult
+        Rows in the order (sample, controller), whatever ran them.
+    """
+    from ..sim.loop import CONTROLLERS
+    from ..sim.prepare import time_grid
+    from ..tools.runner import run_tasks
+
+    _check_engine(engine, sampling)
+    deltas = np.atleast_2d(np.asarray(deltas, dtype=float))
+    if deltas.shape[1] != len(PERTURBATION_NAMES):
+        raise ValueError(f"samples need {len(PERTURBATION_NAMES)} columns "
+                         f"({', '.join(PERTURBATION_NAMES)}), got "
+                         f"{deltas.shape[1]}")
+    for c in controllers:
+        check_choice("controller", c, CONTROLLERS)
+    get_scenario(scenario)
+    T = time_grid(t_final, dt)
+
+    n, nc = len(deltas), len(controllers)
+    todo = {(i, c) for i in range(n) for c in controllers}
+    tasks, keys = _sweep_tasks(deltas, todo, controllers, scenario, t_final,
+                               dt, actuators, sensors, engine, sampling)
+    results: dict = {}
+    failures = 0
+
+    def collect(k, out):
+        nonlocal failures
+        for key, rec in zip(keys[k], out):
+            results[key] = rec
+            failures += rec[0]["outcome"] != "ok"
+        if progress:
+            progress(len(results), n * nc, failures)
+
+    run_tasks(_one_run if engine == "interconnect" else _batch_block, tasks,
+              collect, jobs=jobs, scheduler=scheduler,
+              initializer=_warm_up(engine, controllers, dt))
+    records, traces = [], {}
+    for i in range(n):
+        for c in controllers:
+            record, trace = results[i, c]
+            records.append(record)
+            if trace is not None:
+                traces[i, c] = trace
+    return SweepResult(deltas=deltas, records=records,
+                       time=T[::TRACE_STRIDE], traces=traces,
+                       scenario=scenario)
+
+
+def _warm_up(engine: str, controllers, dt: float) -> Callable:
+    """What to load in this process before it forks the workers."""
+    if engine == "interconnect":
+        return lambda: warm_up(controllers, dt)
+    return lambda: _warm_batch(controllers)
+
+
+def _check_engine(engine: str, sampling: dict | None) -> None:
+    check_choice("engine", engine, ENGINES)
+    if sampling and engine != "interconnect":
+        raise ValueError("the batch engine runs the continuous loop only; "
+                         "the sampled-data loop (sample_time) needs engine "
+                         "'interconnect' (--engine interconnect)")
+
+
+def _sweep_tasks(deltas, todo, controllers, scenario, t_final, dt,
+                 actuators, sensors, engine, sampling=None):
+    """Tasks (and the (sample, controller) keys of their rows) for the
+    runs in ``todo``."""
+    tasks, keys = [], []
+    for c in controllers:
+        idx = [i for i in range(len(deltas)) if (i, c) in todo]
+        step = 1 if engine == "interconnect" else BATCH_BLOCK
+        for start in range(0, len(idx), step):
+            block = idx[start:start + step]
+            if engine == "interconnect":
+                tasks.append((block[0], tuple(deltas[block[0]]), c, scenario,
+                              t_final, dt, actuators, sensors, sampling))
+            else:
+                tasks.append((block, deltas[block], c, scenario, t_final, dt,
+                              actuators, sensors, None))
+            keys.append([(i, c) for i in block])
+    return tasks, keys
+
+
+def run_sweep_study(out_dir, deltas, controllers=("ndobc", "baseline",
+                                                  "naive"), *,
+                    scenario: str = "nominal", t_final: float = 100.0,
+                    dt: float = DEFAULT_DT, jobs: int | None = None,
+                    scheduler: str | None = None, progress=None,
+                    actuators=None, sensors=None, engine: str = "batch",
+                    resume: bool = False, config: dict | None = None,
+                    sampling: dict | None = None) -> SweepResult:
+    """A sweep that writes as it goes: ``sweep.csv`` gets one flushed row
+    per finished run (its error trace in ``traces/`` first), ``resume``
+    runs only the missing ones, SIGINT/SIGTERM stop it cleanly
+    (:mod:`ahvctl.tools.runner`); at the end the rows are sorted by sample and
+    controller and the figures drawn from the files (:func:`load_sweep`).
+
+    ``config`` (the command's options) is recorded beside the CSV and must
+    match on resume.  A worker that dies twice on a run records it as
+    ``worker_lost``.  ``sampling``: as :func:`run_sweep`.
+    """
+    from pathlib import Path
+
+    from ..tools.runner import RowFile, run_tasks
+
+    _check_engine(engine, sampling)
+    deltas = np.atleast_2d(np.asarray(deltas, dtype=float))
+    out = Path(out_dir)
+    import hashlib
+    recorded = {"samples_sha256": hashlib.sha256(deltas.tobytes()).hexdigest(),
+                "scenario": scenario, "controllers": list(controllers),
+                "t_final": float(t_final), "dt": float(dt),
+                "actuators": repr(actuators), "sensors": repr(sensors),
+                **({"sampling": sampling} if sampling else {}),
+                **(config or {})}
+    rows = RowFile(out / "sweep.csv", CSV_FIELDS, recorded, resume=resume)
+    (out / "traces").mkdir(exist_ok=True)
+    done = rows.done(lambda r: (int(r["sample"]), r["controller"]))
+    todo = {(i, c) for i in range(len(deltas)) for c in controllers} - done
+    tasks, keys = _sweep_tasks(deltas, todo, controllers, scenario, t_final,
+                               dt, actuators, sensors, engine, sampling)
+    work = _one_run if engine == "interconnect" else _batch_block
+    total, failures = len(deltas) * len(controllers), 0
+    finished = len(done)
+
+    def on_result(k, out_records):
+        nonlocal failures, finished
+        for record, trace in out_records:
+            if trace is not None:
+                _save_trace(out / "traces", record, trace)
+            rows.append(record)
+            failures += record["outcome"] != "ok"
+            finished += 1
+        if progress:
+            progress(finished, total, failures)
+
+    def on_lost(k):
+        sc = get_scenario(scenario)
+        return [_record(i, deltas[i], c, sc, failure=(
+            "worker_lost", math.nan, "the worker running this run died "
+            "twice")) for i, c in keys[k]]
+
+    try:
+        run_tasks(work, tasks, on_result, jobs=jobs, scheduler=scheduler,
+                  on_lost=on_lost,
+                  initializer=_warm_up(engine, controllers, dt))
+    finally:
+        rows.close()
+    order = {c: n for n, c in enumerate(controllers)}
+    rows.finish(lambda r: (int(r["sample"]), order[r["controller"]]))
+    return load_sweep(out, scenario)
+
+
+def _save_trace(folder, record, trace):
+    """Write a run's error trace atomically (before its row)."""
+    path = folder / f"{record['sample']}_{record['controller']}.npy"
+    tmp = path.with_suffix(".tmp.npy")
+    np.save(tmp, np.vstack(trace))
+    os.replace(tmp, path)
+
+
+def load_sweep(out_dir, scenario: str | None = None) -> SweepResult:
+    """A :class:`SweepResult` from a sweep directory's ``sweep.csv`` and
+    ``traces/`` alone (for ``ahvctl sweep --plots-only``)."""
+    from pathlib import Path
+
+    out = Path(out_dir)
+    with open(out / "sweep.csv", newline="") as fh:
+        text_rows = list(csv.DictReader(fh))
+    config = {}
+    cfg = out / "sweep.csv.config.json"
+    if cfg.exists():
+        import json
+        config = json.loads(cfg.read_text())
+    text = {"controller", "outcome", "message"}
+    records = []
+    for r in text_rows:
+        rec = {k: (v if k in text else int(v) if k == "sample" else float(v))
+               for k, v in r.items()}
+        records.append(rec)
+    n = max((r["sample"] for r in records), default=-1) + 1
+    deltas = np.zeros((n, len(PERTURBATION_NAMES)))
+    for r in records:
+        deltas[r["sample"]] = [r[k] for k in PERTURBATION_NAMES]
+    traces = {}
+    for r in records:
+        path = out / "traces" / f"{r['sample']}_{r['controller']}.npy"
+        if r["outcome"] == "ok" and path.exists():
+            E = np.load(path)
+            traces[r["sample"], r["controller"]] = (E[0], E[1])
+    dt = config.get("dt", DEFAULT_DT)
+    if traces:
+        m = len(next(iter(traces.values()))[0])
+        time = np.arange(m) * dt * TRACE_STRIDE
+    else:
+        time = np.zeros(0)
+    return SweepResult(deltas=deltas, records=records, time=time,
+                       traces=traces,
+                       scenario=scenario or config.get("scenario", "nominal"))
+
+
+def _warm_batch(controllers) -> None:
+    """Load the compiled batch kernel before forking workers."""
+    from ..sim.batch import simulate_batch
+    for c in sorted(set(controllers)):
+        simulate_batch("nominal", c, np.zeros((1, 7)), t_final=0.02)
+
+
+def text_progress(stream=None):
+    """A one-line progress bar: runs done and failures (for ``progress``)."""
+    stream = stream or sys.stderr
+    tty = stream.isatty()
+    last = [-1]
+
+    def show(done, total, failures):
+        width = 30
+        fill = int(width * done / total)
+        if not tty and fill == last[0] and done != total:
+            return          # in a log: one line per step of the bar
+        last[0] = fill
+        bar = f"  [{'#' * fill}{'.' * (width - fill)}] {done}/{total} runs, " \
+              f"{failures} failed"
+        stream.write(("\r" + bar) if tty else (bar + "\n"))
+        if tty and done == total:
+            stream.write("\n")
+        stream.flush()
+    return show
+
+
+CSV_FIELDS = (("sample",) + PERTURBATION_NAMES
+              + ("controller", "outcome", "t_fail")
+              + tuple(f for f in METRIC_FIELDS
+                      if f not in ("scenario", "controller")) + ("message",))
+
+
+def write_sweep_csv(result: SweepResult, path) -> None:
+    """Write one row per run (the deltas, controller, outcome, metrics)."""
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(CSV_FIELDS))
+        w.writeheader()
+        w.writerows(result.records)
+
+
+def summary_table(result: SweepResult) -> list[dict]:
+    """Per controller: runs, failures, worst and median ``|end error|`` of V,
+    h, and the sample with the worst ``|h|`` end error."""
+    rows = []
+    for c in result.controllers():
+        recs = [r for r in result.records if r["controller"] == c]
+        ok = [r for r in recs if r["outcome"] == "ok"]
+        eV = np.array([abs(r["end_error_V"]) for r in ok])
+        eh = np.array([abs(r["end_error_h"]) for r in ok])
+        worst = max(ok, key=lambda r: abs(r["end_error_h"])) if ok else None
+        rows.append({
+            "controller": c, "runs": len(recs), "failures": len(recs) - len(ok),
+            "worst_V": float(eV.max()) if ok else math.nan,
+            "median_V": float(np.median(eV)) if ok else math.nan,
+            "worst_h": float(eh.max()) if ok else math.nan,
+            "median_h": float(np.median(eh)) if ok else math.nan,
+            "worst_sample": worst["sample"] if worst else None,
+            "worst_deltas": ({k: worst[k] for k in PERTURBATION_NAMES}
+                             if worst else None),
+        })
+    return rows
+
+
+def _deltas_label(d: dict) -> str:
+    short = {"D_m": "m", "D_I": "I", "D_S": "S", "D_cbar": "c", "D_rho": "rho",
+             "D_ce": "ce", "D_CMa": "CMa"}
+    return " ".join(f"{short[k]}{v:+.2f}" for k, v in d.items())
+
+
+def sweep_figures(result: SweepResult, out_dir, dpi: int = 110) -> list[str]:
+    """Write ``envelope.png`` and ``end_errors.png``; return their names."""
+    import matplotlib
+    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps"):
+        matplotlib.use("Agg")
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+    out = Path(out_dir)
+    colors = {"ndobc": "C0", "baseline": "C3", "naive": "C2"}
+    summary = {r["controller"]: r for r in summary_table(result)}
+    fig, axes = plt.subplots(2, 1, figsize=(10, 8), sharex=True)
+    draw_order = sorted(result.controllers(), key=lambda c: {
+        "baseline": 0, "naive": 1, "ndobc": 2}.get(c, 3))   # NDOBC on top
+    for c in draw_order:
+        tr = [v for (i, cc), v in result.traces.items() if cc == c]
+        if not tr:
+            continue
+        for ax, k in zip(axes, (0, 1)):
+            E = np.array([t[k] for t in tr])
+            ax.fill_between(result.time, E.min(axis=0), E.max(axis=0),
+                            color=colors.get(c), alpha=0.25 if c != "ndobc"
+                            else 0.55, lw=0,
+                            label=f"{c} (min-max of {len(tr)} ok runs)")
+            ax.plot(result.time, np.median(E, axis=0), color=colors.get(c),
+                    lw=1)
+    axes[0].set_ylabel("V - yr_V [ft/s]")
+    axes[1].set_ylabel("h - yr_h [ft]")
+    axes[1].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[0].set_title(f"Envelope of tracking errors over the uncertainty box "
+                      f"({result.scenario} scenario; line: median)")
+    fig.tight_layout()
+    fig.savefig(out / "envelope.png", dpi=dpi)
+    plt.close(fig)
+
+    ctrls = result.controllers()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5.8))
+    labels = [f"{c}\n{summary[c]['runs'] - summary[c]['failures']} ok, "
+              f"{summary[c]['failures']} failed" for c in ctrls]
+    for ax, key, unit in zip(axes, ("end_error_V", "end_error_h"),
+                             ("ft/s", "ft")):
+        data = [np.abs([r[key] for r in result.records
+                        if r["controller"] == c and r["outcome"] == "ok"])
+                for c in ctrls]
+        data = [np.maximum(d, 1e-6) if len(d) else [np.nan] for d in data]
+        ax.boxplot(data, tick_labels=labels, whis=(0, 100))
+        ax.set_yscale("log")
+        ax.set_ylabel(f"|{key.replace('end_error_', 'end error ')}| [{unit}]")
+        ax.grid(True, alpha=0.3, which="both")
+    worst = [f"worst |h| end error, {c}: sample {summary[c]['worst_sample']} "
+             f"({_deltas_label(summary[c]['worst_deltas'])}), "
+             f"{summary[c]['worst_h']:.3g} ft"
+             for c in ctrls if summary[c]["worst_deltas"]]
+    fig.text(0.01, 0.01, "\n".join(worst), fontsize=8, va="bottom")
+    fig.suptitle("End errors over the uncertainty box "
+                 f"({len(result.deltas)} samples; whiskers: min-max)")
+    fig.tight_layout(rect=(0, 0.03 * (len(worst) + 1), 1, 1))
+    fig.savefig(out / "end_errors.png", dpi=dpi)
+    plt.close(fig)
+    return ["envelope.png", "end_errors.png"]

@@ -1,0 +1,100 @@
+"""Which outputs of a block depend directly on which inputs.
+
+A block declares it (:func:`declare_feedthrough`) where it is built; a loop
+builder or a scheduler reads it (:func:`feedthrough`).  The declaration
+lives here, below both, so that a block knows nothing of the loops it is
+used in.
+"""
+
+from __future__ import annotations
+
+import control as ct
+import numpy as np
+
+__all__ = ["declare_feedthrough", "feedthrough", "block_feedthrough",
+           "FEEDTHROUGH_ATTRIBUTE"]
+
+#: Attribute that :func:`declare_feedthrough` sets on a block.
+FEEDTHROUGH_ATTRIBUTE = "ahvctl_feedthrough"
+
+
+def declare_feedthrough(sys, direct) -> ct.InputOutputSystem:
+    """Declare which outputs of a block depend directly on which inputs.
+
+    Parameters
+    ----------
+    sys : control.InputOutputSystem
+        The block (modified in place and returned).
+    direct : bool or array_like of bool, shape (noutputs, ninputs)
+        ``True`` where output i may depend on input j at the same instant
+        (not only through the state).  ``False``: every output is a
+        function of the state (and time) alone, e.g. an actuator whose
+        output is its position.
+
+    Returns
+    -------
+    control.InputOutputSystem
+        ``sys``.
+
+    Notes
+    -----
+    A wrong declaration gives wrong results: a block declared ``False``
+    whose output does read its inputs is evaluated before they are known.
+    Declare only what the output function guarantees.
+    """
+    matrix = np.array(np.broadcast_to(np.asarray(direct, dtype=bool),
+                                      (sys.noutputs, sys.ninputs)))
+    setattr(sys, FEEDTHROUGH_ATTRIBUTE, matrix)
+    return sys
+
+
+def feedthrough(sys) -> np.ndarray | None:
+    """Direct-feedthrough pattern of a block, from facts.
+
+    Returns
+    -------
+    ndarray of bool, shape (noutputs, ninputs), or None
+        ``True`` where output i may depend on input j directly.  ``None``
+        when nothing is known (a foreign ``nlsys`` with an output
+        function): callers must assume every output depends on every input.
+    """
+    declared = getattr(sys, FEEDTHROUGH_ATTRIBUTE, None)
+    if declared is not None:
+        return declared
+    if isinstance(sys, ct.StateSpace):
+        return np.asarray(sys.D) != 0
+    if isinstance(sys, ct.InterconnectedSystem):
+        return _interconnect_feedthrough(sys)
+    if isinstance(sys, ct.NonlinearIOSystem) and sys.outfcn is None:
+        return np.zeros((sys.noutputs, sys.ninputs), dtype=bool)
+    return None
+
+
+def block_feedthrough(sys) -> np.ndarray:
+    """:func:`feedthrough`, every output on every input where unknown."""
+    ft = feedthrough(sys)
+    return (np.ones((sys.noutputs, sys.ninputs), dtype=bool) if ft is None
+            else ft)
+
+
+def _interconnect_feedthrough(sys: ct.InterconnectedSystem) -> np.ndarray:
+    """Outputs of an interconnect reachable from its inputs without a state."""
+    conn = sys.connect_map != 0
+    inp = sys.input_map != 0
+    ny = conn.shape[1]
+    blocks = np.zeros((ny, conn.shape[0]), dtype=bool)     # y <- ulist
+    yi = ui = 0
+    for block in sys.syslist:
+        blocks[yi:yi + block.noutputs, ui:ui + block.ninputs] = \
+            block_feedthrough(block)
+        yi, ui = yi + block.noutputs, ui + block.ninputs
+    reach_y = np.zeros((ny, inp.shape[1]), dtype=bool)     # y <- external u
+    for _ in range(ny + 1):     # boolean closure: settles in <= ny passes
+        reach_u = (conn.astype(int) @ reach_y + inp) > 0
+        new = (blocks.astype(int) @ reach_u) > 0
+        if np.array_equal(new, reach_y):
+            break
+        reach_y = new
+    out = sys.output_map != 0
+    return ((out[:, :ny].astype(int) @ reach_y
+             + out[:, ny:].astype(int) @ reach_u) > 0)

@@ -1,0 +1,383 @@
+"""Long studies that stop cleanly and lose nothing.
+
+A study is many independent tasks whose results are rows of one CSV file.
+:func:`run_tasks` runs them in this process, in local worker processes or
+on a Dask cluster, and hands each result to a callback as it arrives;
+:class:`RowFile` appends and flushes one row per finished run (so every
+finished run is on disk, whole, whatever happens next), records the
+study's configuration beside the rows, refuses to mix configurations, and
+on ``resume`` says which runs are already done.  On SIGINT (Ctrl-C) or
+SIGTERM, queued tasks are cancelled and local workers are ended at once;
+:class:`StudyInterrupted` tells the caller how many runs finished.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import tempfile
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from pathlib import Path
+
+from .files import write_atomic
+
+__all__ = ["RowFile", "run_tasks", "StudyInterrupted", "ConfigMismatch",
+           "config_difference"]
+
+
+class StudyInterrupted(RuntimeError):
+    """A study stopped by SIGINT or SIGTERM; ``signum`` says which."""
+
+    def __init__(self, message: str, signum: int):
+        super().__init__(message)
+        self.signum = signum
+
+    @property
+    def exit_status(self) -> int:
+        """128 + the signal number, as shells expect (130 for Ctrl-C)."""
+        return 128 + self.signum
+
+
+class ConfigMismatch(ValueError):
+    """A results directory belongs to a study with another configuration."""
+
+
+class RowFile:
+    """A CSV file of result rows, written one flushed row at a time.
+
+    Parameters
+    ----------
+    path : path
+        The CSV file.  ``<path>.config.json`` beside it records the
+        study's configuration.
+    fields : sequence of str
+        Column names.
+    config : dict
+        The study's configuration (JSON-serialisable).
+    resume : bool
+        Continue the rows already in ``path`` (the configuration must be
+        equal).  Without it, an existing non-empty file is refused.
+
+    Raises
+    ------
+    ConfigMismatch
+        On resume, a recorded configuration that differs (the message names
+        every differing key), or a missing one; without resume, an existing
+        non-empty results file.
+    """
+
+    def __init__(self, path, fields: Sequence[str], config: dict,
+                 resume: bool = False):
+        self.path = Path(path)
+        self.fields = list(fields)
+        self.config_path = self.path.with_name(self.path.name +
+                                               ".config.json")
+        self.config = json.loads(json.dumps(config))
+        self.rows: list[dict] = []
+        has_rows = self.path.exists() and self.path.stat().st_size > 0
+        if resume:
+            if not self.config_path.exists():
+                if has_rows:
+                    raise ConfigMismatch(
+                        f"{self.path} has no recorded configuration "
+                        f"({self.config_path.name}); cannot resume it")
+            else:
+                shown = config_difference(
+                    json.loads(self.config_path.read_text()), self.config)
+                if shown:
+                    raise ConfigMismatch(
+                        f"{self.path.parent} holds a study with another "
+                        f"configuration ({shown}); use another --out or the "
+                        "recorded options")
+            if has_rows:
+                self.rows = self._read_complete()
+        elif has_rows:
+            raise ConfigMismatch(
+                f"{self.path} exists and is not empty: give --resume to "
+                "continue that study, or another --out")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        write_atomic(self.config_path, json.dumps(self.config, indent=2))
+        self._fh = open(self.path, "a" if self.rows else "w", newline="")
+        self._writer = csv.DictWriter(self._fh, fieldnames=self.fields)
+        if not self.rows:
+            self._writer.writeheader()
+            self._fh.flush()
+
+    def _read_complete(self) -> list[dict]:
+        """Rows already written; a last line cut off mid-write is dropped
+        (and truncated away)."""
+        text = self.path.read_text()
+        if text and not text.endswith("\n"):
+            text = text[:text.rfind("\n") + 1]
+            self.path.write_text(text)
+        reader = csv.DictReader(text.splitlines())
+        if reader.fieldnames != self.fields:
+            raise ConfigMismatch(
+                f"{self.path} has columns {reader.fieldnames}, expected "
+                f"{self.fields}")
+        return [dict(r) for r in reader]
+
+    def done(self, key: Callable[[dict], tuple]) -> set:
+        """Keys of the rows already written."""
+        return {key(r) for r in self.rows}
+
+    def append(self, row: dict) -> None:
+        """Write one row and flush it to disk."""
+        self._writer.writerow({k: row.get(k, "") for k in self.fields})
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+        self.rows.append({k: _text(row.get(k, "")) for k in self.fields})
+
+    def close(self) -> None:
+        if not self._fh.closed:
+            self._fh.close()
+
+    def finish(self, sort_key: Callable[[dict], tuple]) -> list[dict]:
+        """Close, and rewrite the file with the rows in a deterministic
+        order (atomically).  Returns the sorted rows (as text)."""
+        self.close()
+        rows = sorted(self.rows, key=sort_key)
+        with tempfile.NamedTemporaryFile(
+                "w", dir=self.path.parent, delete=False, newline="",
+                suffix=".tmp") as fh:
+            w = csv.DictWriter(fh, fieldnames=self.fields)
+            w.writeheader()
+            w.writerows(rows)
+        os.replace(fh.name, self.path)
+        return rows
+
+
+def config_difference(old: dict, new: dict) -> str | None:
+    """Every key whose value differs, as ``key: recorded X, now Y; ...``
+    (None when the configurations are equal)."""
+    diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+    return "; ".join(f"{k}: recorded {old.get(k)!r}, now {new.get(k)!r}"
+                     for k in diff) or None
+
+
+def _text(value) -> str:
+    """A value as csv writes it (so resumed and fresh rows compare equal)."""
+    if isinstance(value, float) and math.isnan(value):
+        return "nan"
+    return str(value)
+
+
+class _Stop(BaseException):        # not caught by a task's "except Exception"
+    def __init__(self, signum):
+        self.signum = signum
+
+
+def run_tasks(work: Callable, tasks: Iterable, on_result: Callable, *,
+              jobs: int | None = None, scheduler: str | None = None,
+              initializer: Callable | None = None,
+              on_lost: Callable | None = None) -> int:
+    """Run ``work(task)`` for every task, calling ``on_result(k, result)``
+    (k: the task's index) in this process as each finishes.
+
+    Parameters
+    ----------
+    work : callable
+        A picklable function of one task.
+    tasks : iterable
+    on_result : callable
+    jobs : int, optional
+        Local worker processes (default all cores; 1: in this process).
+    scheduler : str, optional
+        A Dask distributed scheduler's address (instead of local workers;
+        Dask's nanny restarts a dead worker and reruns its task).
+    initializer : callable, optional
+        Run once here before local workers are started (e.g. load compiled
+        kernels, which forked workers then inherit).
+    on_lost : callable, optional
+        ``on_lost(k)`` for a task whose worker died twice (killed, out of
+        memory): its result, recorded as lost.  A local worker's death
+        breaks the process pool; the tasks that had started and not
+        finished are retried once in a new pool, the queued ones simply
+        rerun.  Without ``on_lost`` a second death raises.
+
+    Returns
+    -------
+    int
+        The number of tasks run.
+
+    Raises
+    ------
+    StudyInterrupted
+        On SIGINT or SIGTERM: queued tasks are cancelled, local workers
+        killed, scheduled Dask futures cancelled.
+    """
+    tasks = list(tasks)
+    if not tasks:
+        return 0
+
+    import threading
+
+    # With local workers the handler only records the signal and the
+    # waiting loop raises at its next check (every _POLL s): an exception
+    # raised from a handler can land inside concurrent.futures' lock code
+    # and leave a future's lock held, which hangs the interpreter's exit
+    # (seen: a study that ignored its SIGINT).  Running in this process
+    # (jobs=1) or on Dask, the handler raises, to interrupt the run itself.
+    state = {"signum": None, "poll": False}
+
+    def stop(signum, frame):
+        if state["poll"]:
+            state["signum"] = signum
+        else:
+            raise _Stop(signum)
+
+    def check():
+        if state["signum"] is not None:
+            raise _Stop(state["signum"])
+    old = ({s: signal.signal(s, stop) for s in (signal.SIGINT,
+                                                signal.SIGTERM)}
+           if threading.current_thread() is threading.main_thread() else {})
+    count = [0]
+
+    def deliver(k, result):
+        on_result(k, result)
+        count[0] += 1
+    try:
+        if scheduler:
+            from dask.distributed import Client, as_completed
+            with Client(scheduler) as client:
+                futures = client.map(work, tasks, pure=False)
+                index = {f.key: k for k, f in enumerate(futures)}
+                try:
+                    for fut in as_completed(futures):
+                        deliver(index[fut.key], fut.result())
+                except _Stop:
+                    client.cancel(futures)
+                    raise
+        else:
+            jobs = max(1, min(jobs or os.cpu_count() or 1, len(tasks)))
+            if jobs == 1:
+                for k, task in enumerate(tasks):
+                    deliver(k, work(task))
+            else:
+                if initializer:
+                    initializer()
+                state["poll"] = True
+                check()
+                _run_pool(work, tasks, deliver, jobs, on_lost, check)
+    except _Stop as exc:
+        name = signal.Signals(exc.signum).name
+        raise StudyInterrupted(f"stopped by {name} after {count[0]} of "
+                               f"{len(tasks)} tasks", exc.signum) from None
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+    return count[0]
+
+
+def _run_pool(work, tasks, deliver, jobs, on_lost, check=lambda: None):
+    """Local workers.  A dead worker breaks the pool (and the pool ends
+    its other workers); the tasks that had started and not finished are
+    then suspects: each is rerun alone, so only the one whose own worker
+    dies again is lost; the queued tasks simply rerun.
+
+    A few tasks per worker are submitted at a time (more as they finish):
+    ``wait`` visits every pending future, so submitting all of a long
+    study's tasks at once made the parent's work per finished task grow
+    with the study (quadratic in all: minutes of a core for 30,000 runs).
+    """
+    import multiprocessing as mp
+    from collections import deque
+    from concurrent.futures.process import BrokenProcessPool
+
+    started = mp.Array("b", len(tasks), lock=False)
+    todo = list(range(len(tasks)))
+    window = _WINDOW_PER_WORKER * jobs
+
+    def run(indices, workers):
+        """Run ``indices``; return (suspects, queued) of a broken pool."""
+        pool = ProcessPoolExecutor(max_workers=workers,
+                                   initializer=_worker_init,
+                                   initargs=(started,))
+        queue = deque(indices)
+        broken = []
+        pending = {}
+        try:
+            while queue or pending:
+                while queue and not broken and len(pending) < window:
+                    k = queue.popleft()
+                    try:
+                        pending[pool.submit(_tracked, work, k, tasks[k])] = k
+                    except BrokenProcessPool:
+                        broken.append(k)
+                if not pending:
+                    break
+                finished, _ = wait(pending, timeout=_POLL,
+                                   return_when=FIRST_COMPLETED)
+                check()
+                for fut in finished:
+                    k = pending.pop(fut)
+                    try:
+                        result = fut.result()
+                    except BrokenProcessPool:
+                        broken.append(k)
+                        continue
+                    deliver(k, result)
+        except BaseException:
+            _kill(pool)
+            raise
+        if broken:
+            _kill(pool)
+        else:
+            pool.shutdown()
+        suspects = [k for k in broken if started[k]]
+        for k in suspects:
+            started[k] = 0
+        again = set(suspects)
+        return suspects, [k for k in broken if k not in again] + list(queue)
+
+    while todo:
+        suspects, todo = run(todo, jobs)
+        for k in suspects:                 # each alone: who really dies?
+            again, _ = run([k], 1)
+            if again:
+                if on_lost is None:
+                    raise RuntimeError(f"task {k} lost its worker twice")
+                deliver(k, on_lost(k))
+
+
+#: Seconds between checks for a stop signal while local workers run.
+_POLL = 0.1
+#: Tasks submitted ahead per local worker (enough to keep it busy).
+_WINDOW_PER_WORKER = 4
+
+
+_STARTED = None
+
+
+def _worker_init(started):
+    global _STARTED
+    _STARTED = started
+    _ignore_signals()
+
+
+def _tracked(work, k, task):
+    _STARTED[k] = 1
+    return work(task)
+
+
+def _ignore_signals():
+    """Workers leave SIGINT/SIGTERM handling to the parent, which kills
+    them (a Ctrl-C reaches the whole process group)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _kill(pool: ProcessPoolExecutor) -> None:
+    """Cancel what is queued and end the workers now."""
+    procs = list(getattr(pool, "_processes", {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.kill()
+    for p in procs:
+        p.join(timeout=2)
