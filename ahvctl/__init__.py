@@ -60,10 +60,13 @@ from .blocks.observer import observer_system, remark3_initial_state
 from .blocks.plant import plant_system
 from .sim.scenarios import SCENARIOS, Scenario, get_scenario, run_scenario
 from .sim.batch import BatchResult, simulate_batch
-from .sim.sampled import (
-    SampledLoop, discrete_controller_system, discrete_observer_system,
-    sampled_loop, simulate_sampled,
+from .blocks.discrete import (
+    discrete_controller_system, discrete_observer_system,
 )
+from .blocks.sensor_lag import SensorLag
+from .sim.loop import SampledLoop, sampled_loop
+from .sim.sampled import simulate_sampled
+from .sim.spec import LoopSpec
 from .sim.simulate import simulate
 from .tools.solvers import RK4
 from .blocks.trim import Trim, trim
@@ -94,8 +97,10 @@ __all__ = [
     "controller_system", "Gains", "HurwitzError", "check_gains",
     "closed_loop", "loop_with_estimate_input", "ScheduledInterconnect",
     "scheduled", "declare_feedthrough", "ScheduleFallbackWarning",
+    # the loop's specification
+    "LoopSpec",
     # actuators and sensors
-    "ActuatorLimits", "SensorNoise",
+    "ActuatorLimits", "SensorNoise", "SensorLag",
     # the sampled-data loop
     "SampledLoop", "sampled_loop", "simulate_sampled",
     "discrete_observer_system", "discrete_controller_system",

@@ -150,7 +150,7 @@ def _sampling_options(args, t_final: float | None = None) -> dict:
                              "discrete blocks of the sampled-data loop: give "
                              "--sample-time TS too")
         return {}
-    from .sim.sampled import check_sample_time
+    from .blocks.discrete import check_sample_time
     check_sample_time(args.sample_time, args.dt, t_final)
     return {"sample_time": args.sample_time,
             "observer": args.observer or "implicit",

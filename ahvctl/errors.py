@@ -9,7 +9,7 @@ from __future__ import annotations
 
 __all__ = ["SimulationError", "EnvelopeError", "SingularDecouplingError",
            "HurwitzError", "TrimError", "ScheduleFallbackWarning",
-           "check_choice"]
+           "check_choice", "LoopSpecError", "UnsupportedBlockError"]
 
 
 class SimulationError(RuntimeError):
@@ -59,3 +59,13 @@ def check_choice(kind: str, value, valid):
         raise ValueError(f"unknown {kind} {value!r}; valid: "
                          f"{', '.join(valid)}")
     return value
+
+
+class LoopSpecError(ValueError):
+    """A loop specification that cannot be built: an unknown block name, a
+    setting of the wrong type, settings that do not go together."""
+
+
+class UnsupportedBlockError(ValueError):
+    """An engine asked to run a part of a loop it cannot run (the message
+    names the part and what the engine runs)."""

@@ -30,8 +30,8 @@ import time
 import control as ct
 import numpy as np
 
-from ahvctl.blocks.controllers import Gains, _law_coefficients
-from ahvctl.blocks.observer import _gains
+from ahvctl.blocks.controllers import Gains, law_coefficients
+from ahvctl.blocks.observer import ndo_gains
 from ahvctl.model.codegen import compiled
 from ahvctl.sim.loop import closed_loop
 from ahvctl.sim.scenarios import SCENARIOS, run_scenario
@@ -63,9 +63,9 @@ def fused_loop(controller: str, perturbations) -> ct.NonlinearIOSystem:
     env = envelope_bounds()
     comp = "full" if controller == "ndobc" else "none"
     gvals = tuple(Gains().as_params().values())
-    _, weights = _law_coefficients(gvals, comp)
+    _, weights = law_coefficients(gvals, comp)
     g, W = np.array(gvals), np.array(weights, dtype=float).reshape(-1, 3)
-    k0, k1, k2 = (np.array(k) for k in _gains(NDO_LAMBDA, NDO_L))
+    k0, k1, k2 = (np.array(k) for k in ndo_gains(NDO_LAMBDA, NDO_L))
     zero6 = np.zeros(6)
     observer = controller == "ndobc"
 

@@ -127,7 +127,7 @@ def test_sweep_rows_identical_with_either_engine():
 
 
 @pytest.mark.parametrize("args, match", [
-    (("nominal", "pid", np.zeros((1, 7))), "runs the controllers ndobc"),
+    (("nominal", "pid", np.zeros((1, 7))), "unknown controller .pid.; valid: ndobc"),
     (("nominal", "ndobc", np.zeros((1, 6))), r"\(n, 7\) array"),
     (("nominal", "ndobc", np.full((1, 7), np.nan)), "must be finite"),
     (("mars", "ndobc", np.zeros((1, 7))), "unknown scenario"),

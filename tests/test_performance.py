@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from ahvctl.blocks.controllers import Gains, control_law, controller_system
-from ahvctl.blocks.observer import _gains, _ndo_rhs, remark3_initial_state
+from ahvctl.blocks.observer import _ndo_rhs, remark3_initial_state
+from ahvctl.blocks.observer import ndo_gains as _gains
 from ahvctl.constants import THRUST_SWITCH_BETA
 from ahvctl.model import constants_vector
 from ahvctl.model.codegen import compiled, resolve_backend

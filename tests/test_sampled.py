@@ -96,7 +96,7 @@ def test_implicit_step_on_a_sinusoid_has_levants_accuracy():
 
 
 def test_cubic_root_is_the_root():
-    from ahvctl.sim.sampled import _cubic_root
+    from ahvctl.blocks.discrete import _cubic_root
     rng = np.random.default_rng(3)
     for a, b, E in rng.uniform(0, 5, (200, 3)) ** 4:
         r = _cubic_root(a, b, E + 1e-30)
@@ -359,7 +359,8 @@ def test_prebuilt_sampled_loop_options():
     loop = sampled_loop("ndobc", sample_time=0.02)
     r = simulate(loop=loop, t_final=0.1)           # Ts from the loop
     assert r.time[1] == pytest.approx(0.01)
-    with pytest.raises(ValueError, match="give perturbations, observer"):
+    with pytest.raises(ValueError,
+                       match="with a prebuilt loop, give perturbations"):
         simulate_sampled(loop=loop, sample_time=0.02, observer="explicit",
                          t_final=0.1)
     with pytest.raises(ValueError, match="positive finite"):

@@ -124,7 +124,7 @@ def _pieces(controller: str, actuators=None) -> _Pieces:
         raise ValueError(f"unknown controller {controller!r} for linear "
                          "margins; valid: baseline, ndobc-ldo (the paper's "
                          "NDO has no linearisation at convergence)")
-    from ..sim.loop import _renamed
+    from ..sim.loop import renamed as _renamed
     commands = ("delta_e_cmd", "beta_c_cmd")     # not the observer's u
     side = ct.interconnect(
         [linear_observer_system(),
@@ -435,7 +435,8 @@ def _perturbed_loop(controller: str, channel: int, gain: float = 1.0,
     from ..blocks.observer import observer_system
     from ..blocks.plant import plant_system
     from ..blocks.trim import trim
-    from ..sim.loop import CONTROLLERS, LOOP_INPUTS, _renamed
+    from ..sim.loop import CONTROLLERS, LOOP_INPUTS
+    from ..sim.loop import renamed as _renamed
     from ..tools.interconnect import declare_feedthrough, scheduled
 
     u0 = trim().u

@@ -70,7 +70,7 @@ import control as ct
 import numpy as np
 
 from ..constants import STATE_NAMES, STATE_UNITS
-from ..tools.feedthrough import declare_feedthrough
+from ..tools.declarations import declare_feedthrough
 
 __all__ = ["ActuatorLimits", "SensorNoise", "elevator_system",
            "engine_limit_system", "sensor_system", "MEASURED",
@@ -323,7 +323,8 @@ class BandLimitedNoise:
             self._cache[c] = block
         return block
 
-    def _sample(self, k: int) -> np.ndarray:
+    def sample(self, k: int) -> np.ndarray:
+        """Sample ``k`` (at t = k sample_time), all channels."""
         c, i = divmod(k, self.chunk)
         return self._samples(c)[i]
 
@@ -331,10 +332,10 @@ class BandLimitedNoise:
         s = max(float(t), 0.0) / self.ts
         k = math.floor(s)
         frac = s - k
-        a = self._sample(k)
+        a = self.sample(k)
         if frac == 0.0:
             return a
-        return a + frac * (self._sample(k + 1) - a)
+        return a + frac * (self.sample(k + 1) - a)
 
 
 def sensor_system(noise: SensorNoise, name: str = "sensors"

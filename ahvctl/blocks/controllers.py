@@ -69,9 +69,10 @@ from ..model.codegen import compiled, resolve_backend
 from ..model.equations import branch_constants, envelope_bounds, envelope_violation
 from ..model.numeric import nominal_lie_terms
 from ..tools.decoupling import decoupling_singular
-from ..tools.feedthrough import declare_feedthrough
+from ..tools.declarations import declare_feedthrough
 
-__all__ = ["controller_system", "Gains", "check_gains", "HurwitzError",
+__all__ = ["law_coefficients", "controller_system", "Gains", "check_gains",
+           "HurwitzError",
            "control_law", "COMPENSATIONS", "COMMAND_NAMES", "gamma_matrix",
            "gamma_weights", "SINGULAR_RTOL"]
 
@@ -172,7 +173,7 @@ def gamma_weights(gains: Gains = Gains(), compensation: str = "full",
 
 
 @lru_cache(maxsize=64)
-def _law_coefficients(gain_values: tuple, compensation: str,
+def law_coefficients(gain_values: tuple, compensation: str,
                       degrees: tuple = (3, 4)) -> tuple:
     """Validated gains and the Gamma weights (:func:`gamma_weights`)."""
     gains = check_gains(Gains(*gain_values))
@@ -237,7 +238,7 @@ def control_law(t: float, x: list, yr: tuple, w_hat: list | None,
             f"(state: {_state_text(x)})", t=t)
     cm = compiled()
     degrees = cm.relative_degrees
-    _, weights = _law_coefficients(gains, compensation, degrees)
+    _, weights = law_coefficients(gains, compensation, degrees)
     lt = nominal_lie_terms(x)
     b0, a0, lp0 = (cm.layout[k].start for k in ("B", "A", "Lp"))
     r = []
@@ -319,7 +320,7 @@ def controller_system(compensation: str = "full", gains: Gains | None = None,
         if params is not state["params"]:
             gvals = tuple(float(params.get(k, v))
                           for k, v in zip(GAIN_NAMES, defaults))
-            _, weights = _law_coefficients(gvals, compensation,
+            _, weights = law_coefficients(gvals, compensation,
                                            degrees)              # validates
             state.update(params=params, gvals=gvals, gains=np.array(gvals),
                          weights=np.array(weights, dtype=float).reshape(-1, 3))

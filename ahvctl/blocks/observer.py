@@ -58,16 +58,16 @@ from ..constants import (
 from ..model.codegen import compiled, resolve_backend
 from ..model.equations import branch_constants
 from ..model.numeric import nominal_rhs
-from ..tools.feedthrough import declare_feedthrough
+from ..tools.declarations import declare_feedthrough
 
-__all__ = ["observer_system", "remark3_initial_state", "NDO_STATES",
+__all__ = ["ndo_gains", "observer_system", "remark3_initial_state", "NDO_STATES",
            "W_HAT", "XBAR_HAT", "W_DOT_HAT", "XBAR_INDEX"]
 
 _ZERO_D = [0.0] * 6
 
 
 @lru_cache(maxsize=64)
-def _gains(lam: tuple, L: tuple) -> tuple:
+def ndo_gains(lam: tuple, L: tuple) -> tuple:
     """Validated per-channel gains (k0, k1, k2) = lambda_k L^(1/3, 1/2, 1)."""
     if len(lam) != 3 or len(L) != 6:
         raise ValueError(
@@ -82,7 +82,7 @@ def _gains(lam: tuple, L: tuple) -> tuple:
 
 
 def _ndo_rhs(t, s, u, params):
-    k0, k1, k2 = _gains(tuple(params.get("ndo_lambda", NDO_LAMBDA)),
+    k0, k1, k2 = ndo_gains(tuple(params.get("ndo_lambda", NDO_LAMBDA)),
                         tuple(params.get("ndo_L", NDO_L)))
     sl = s.tolist()
     ul = u.tolist()
@@ -111,7 +111,7 @@ def _ndo_rhs_numba():
 
     def ndo_rhs_fast(t, s, u, params):
         if params is not last[0]:
-            gains = _gains(tuple(params.get("ndo_lambda", NDO_LAMBDA)),
+            gains = ndo_gains(tuple(params.get("ndo_lambda", NDO_LAMBDA)),
                            tuple(params.get("ndo_L", NDO_L)))
             last[:] = [params, tuple(np.array(k) for k in gains)]
         k0, k1, k2 = last[1]
@@ -142,7 +142,7 @@ def observer_system(ndo_lambda=NDO_LAMBDA, ndo_L=NDO_L, name: str = "ndo",
     """
     params = {"ndo_lambda": tuple(map(float, ndo_lambda)),
               "ndo_L": tuple(map(float, ndo_L))}
-    _gains(params["ndo_lambda"], params["ndo_L"])       # validate now
+    ndo_gains(params["ndo_lambda"], params["ndo_L"])       # validate now
     updfcn = (_ndo_rhs_numba() if resolve_backend(backend) == "numba"
               else _ndo_rhs)
     block = ct.nlsys(updfcn, None, name=name, states=list(NDO_STATES),

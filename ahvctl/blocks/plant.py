@@ -26,7 +26,7 @@ import numpy as np
 
 from ..model.codegen import compiled, resolve_backend
 from ..constants import DISTURBANCE_NAMES, INPUT_NAMES, PERTURBATION_NAMES, STATE_NAMES
-from ..tools.feedthrough import declare_feedthrough
+from ..tools.declarations import declare_feedthrough
 from ..model.equations import branch_constants, branch_index, validate_perturbations
 
 __all__ = ["PLANT_INPUTS", "plant_rhs", "plant_system"]

@@ -36,23 +36,27 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
-from ..blocks.actuators import ActuatorLimits, BandLimitedNoise, SensorNoise
-from ..blocks.controllers import GAIN_NAMES, Gains, _law_coefficients, control_law
-from ..blocks.observer import _gains as _ndo_gains
+from ..blocks.actuators import (
+    ActuatorLimits, BandLimitedNoise, check_trim_within,
+)
+from ..blocks.controllers import GAIN_NAMES, Gains, law_coefficients, control_law
+from ..blocks.observer import ndo_gains
 from ..blocks.trim import trim
 from ..constants import (
     DEFAULT_DT,
-    NDO_L,
-    NDO_LAMBDA,
     PERTURBATION_NAMES,
     SINGULAR_RTOL,
     STATE_NAMES,
     W_HAT,
 )
-from ..errors import EnvelopeError, SingularDecouplingError, check_choice
+from ..errors import (
+    EnvelopeError, SingularDecouplingError, UnsupportedBlockError,
+)
 from ..model.codegen import compiled
 from ..model.equations import branch_constants, envelope_bounds
-from .loop import CONTROLLERS, OBSERVER_INPUTS, closed_loop
+from . import fused
+from .loop import closed_loop, state_layout
+from .spec import CONTROLLERS, LoopSpec, spec_from
 from .scenarios import get_scenario
 from .prepare import initial_state, loop_inputs, plant_state_index, time_grid
 
@@ -171,29 +175,30 @@ class RunView:
     outputs: _Outputs
 
 
-def _config(controller, actuators, sensors, observer_input, gains,
-            ndo_lambda, ndo_L):
-    if not isinstance(controller, str) or controller not in CONTROLLERS:
-        raise ValueError(
-            f"the batch engine runs the controllers {', '.join(CONTROLLERS)}"
-            f" (got {controller!r}); run blocks of one's own with simulate()")
-    check_choice("observer_input", observer_input, OBSERVER_INPUTS)
-    for name, value, kind in (("actuators", actuators, ActuatorLimits),
-                              ("sensors", sensors, SensorNoise)):
-        if value is not None and not isinstance(value, kind):
-            raise ValueError(f"{name} must be an ahvctl.{kind.__name__} or "
-                             f"None, got {type(value).__name__}")
-    return CONTROLLERS[controller]
+#: What the batch engine runs beyond the plant and a named controller
+#: (:meth:`ahvctl.sim.spec.LoopSpec.parts`), and the blocks its fused loop
+#: has kernels for (:func:`ahvctl.sim.loop.state_layout` names).
+SUPPORTED_PARTS = frozenset({"actuators", "sensors", "sensor_lag"})
+KERNEL_BLOCKS = frozenset({"plant", "ndo", "controller", "elevator",
+                           "engine_limit", "sensors", "sensor_lag"})
 
 
-def simulate_batch(scenario, controller: str, perturbations, *,
+def _check_blocks(loop) -> None:
+    """Refuse a loop with a block the fused loop has no kernel for."""
+    unknown = [b.name for b in loop.syslist if b.name not in KERNEL_BLOCKS]
+    if unknown:
+        raise UnsupportedBlockError(
+            f"the batch engine has no kernel for the block(s) "
+            f"{', '.join(map(repr, unknown))} of {loop.name}; it runs "
+            f"{', '.join(sorted(KERNEL_BLOCKS))} (run this loop with "
+            "simulate())")
+
+
+def simulate_batch(scenario, controller="ndobc", perturbations=None, *,
+                   spec: LoopSpec | None = None,
                    t_final: float | None = None, dt: float = DEFAULT_DT,
-                   actuators: ActuatorLimits | None = None,
-                   sensors: SensorNoise | None = None,
-                   observer_input: str = "actual",
-                   gains: Gains | None = None, ndo_lambda=NDO_LAMBDA,
-                   ndo_L=NDO_L, resolve_switches: bool = True,
-                   jobs: int | None = 1) -> BatchResult:
+                   resolve_switches: bool = True, jobs: int | None = 1,
+                   **settings) -> BatchResult:
     """Run one scenario and controller over many perturbed plants.
 
     Parameters
@@ -201,14 +206,23 @@ def simulate_batch(scenario, controller: str, perturbations, *,
     scenario : str or Scenario
         Commands, disturbances, breakpoints and horizon (its own
         perturbations are replaced by ``perturbations``).
-    controller : {'ndobc', 'baseline', 'naive'}
+    controller : {'ndobc', 'baseline', 'naive'} or LoopSpec
+        The controller, or the loop's whole specification.
     perturbations : array_like (n, 7) or (7,)
         Relative perturbations, columns in the order of
         :data:`~ahvctl.constants.PERTURBATION_NAMES`.
+    spec : LoopSpec, optional
+        The loop (instead of ``controller`` and the settings).  The engine
+        runs the named controllers with the paper's NDO, actuators,
+        sensor noise and a sensor lag (:data:`SUPPORTED_PARTS`); it refuses
+        any other part of a spec by name (blocks of one's own, the sampled
+        loop: run those with :func:`ahvctl.simulate`).
     t_final, dt : float
         Horizon (default the scenario's) and RK4 step [s].
-    actuators, sensors, observer_input, gains, ndo_lambda, ndo_L
-        As for :func:`ahvctl.sim.loop.closed_loop`.
+    **settings
+        The fields of :class:`~ahvctl.sim.spec.LoopSpec` as a shorthand
+        (``actuators``, ``sensors``, ``sensor_lag``, ``observer_input``,
+        ``gains``, ``ndo_lambda``, ``ndo_L``).
     resolve_switches : bool
         As for :func:`ahvctl.simulate`.
     jobs : int, optional
@@ -220,13 +234,19 @@ def simulate_batch(scenario, controller: str, perturbations, *,
 
     Raises
     ------
+    LoopSpecError
+        Unknown controller or observer input, settings of the wrong type.
+    UnsupportedBlockError
+        A part of the spec the engine does not run (named).
     ValueError
-        Unknown controller or observer input, a perturbation array of the
-        wrong shape or with non-finite values, a bad horizon or step, a
-        trim outside the actuator limits.
+        A perturbation array of the wrong shape or with non-finite values,
+        a bad horizon or step, a trim outside the actuator limits.
     """
-    compensation = _config(controller, actuators, sensors, observer_input,
-                           gains, ndo_lambda, ndo_L)
+    spec = spec_from(controller, spec, **settings)
+    spec.refuse("batch engine", SUPPORTED_PARTS)
+    if perturbations is None:
+        raise ValueError("perturbations: give an (n, 7) array (zeros for "
+                         "the nominal plant)")
     sc = get_scenario(scenario)
     P = np.atleast_2d(np.asarray(perturbations, dtype=float))
     if P.ndim != 2 or P.shape[1] != len(PERTURBATION_NAMES):
@@ -236,42 +256,34 @@ def simulate_batch(scenario, controller: str, perturbations, *,
     if not np.all(np.isfinite(P)):
         raise ValueError("perturbations must be finite")
     tf = sc.t_final if t_final is None else t_final
-    key = repr((sc, controller, float(tf), float(dt), actuators, sensors,
-                observer_input, gains, tuple(map(float, ndo_lambda)),
-                tuple(map(float, ndo_L)), bool(resolve_switches)))
-    spec = _SPECS.get(key)
-    if spec is None:        # the same study's next samples reuse it
+    key = repr((sc, spec, float(tf), float(dt), bool(resolve_switches)))
+    run = _RUNS.get(key)
+    if run is None:         # the same study's next samples reuse it
         T = time_grid(tf, dt)
         T_in, U, jumps = loop_inputs(T, sc.command, sc.disturbance,
                                      sc.breakpoints, resolve_switches)
-        loop = closed_loop(controller, None, actuators=actuators,
-                           sensors=sensors, observer_input=observer_input,
-                           gains=gains, ndo_lambda=ndo_lambda, ndo_L=ndo_L,
-                           backend="numba")
+        loop = closed_loop(spec, backend="numba")
+        _check_blocks(loop)
         tp = trim()
-        if actuators is not None:
-            from ..blocks.actuators import check_trim_within
-            check_trim_within(actuators, *tp.u)
-        spec = _Spec.build(loop, compensation, gains, ndo_lambda, ndo_L,
-                           actuators, sensors, observer_input, T, T_in, U,
-                           jumps, dt, initial_state(loop, tp.x, tp.u),
-                           resolve_switches)
-        spec.state_labels = list(loop.state_labels)
-        if len(_SPECS) > 32:
-            _SPECS.clear()
-        _SPECS[key] = spec
-    T = spec.T
+        if spec.actuators is not None:
+            check_trim_within(spec.actuators, *tp.u)
+        run = _Run.build(loop, spec, T, T_in, U, jumps, dt,
+                         initial_state(loop, tp.x, tp.u), resolve_switches)
+        if len(_RUNS) > 32:
+            _RUNS.clear()
+        _RUNS[key] = run
+    T = run.T
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")      # outside-the-box warnings
         for row in P:                        # validate (and warm the cache)
             branch_constants(row)
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(P)))
     if jobs == 1:
-        parts = [spec.run(P)]
+        parts = [run.run(P)]
     else:
         chunks = np.array_split(np.arange(len(P)), jobs)
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            parts = list(pool.map(spec.run, [P[c] for c in chunks]))
+            parts = list(pool.map(run.run, [P[c] for c in chunks]))
     if len(parts) == 1:
         Y, Uo, status, t_fail, messages = parts[0]
     else:
@@ -281,15 +293,16 @@ def simulate_batch(scenario, controller: str, perturbations, *,
         t_fail = np.concatenate([p[3] for p in parts])
         messages = [m for p in parts for m in p[4]]
     rate = None
-    if actuators is not None:
-        e = spec.state_labels.index("elevator_delta_e")
-        rate = _surface_rates(Y[:, :, e], Y[:, :, e + 1], actuators)
+    if spec.actuators is not None:
+        e = run.layout["elevator"].start
+        rate = _surface_rates(Y[:, :, e], Y[:, :, e + 1], spec.actuators)
+    plant = run.layout["plant"]
     return BatchResult(
-        time=T, states=Y[:, :, :7], inputs=Uo[:, :, :2],
+        time=T, states=Y[:, :, plant], inputs=Uo[:, :, :2],
         commands=Uo[:, :, 2:], loop_states=Y, status=status, t_fail=t_fail,
         messages=messages, perturbations=P,
-        state_labels=list(spec.state_labels), name=spec.name,
-        actuators=actuators, _rate=rate)
+        state_labels=list(run.state_labels), name=run.name,
+        actuators=spec.actuators, _rate=rate)
 
 
 def _surface_rates(delta, r, limits):
@@ -301,15 +314,16 @@ def _surface_rates(delta, r, limits):
     return np.where(stop, 0.0, rate)
 
 
-#: Built specifications, by configuration (per process).
-_SPECS: dict = {}
+#: Prepared runs, by configuration (per process).
+_RUNS: dict = {}
 
 
 @dataclass
-class _Spec:
-    """Everything a worker needs to run samples (picklable)."""
+class _Run:
+    """Everything a worker needs to run samples of one loop (picklable)."""
 
     name: str
+    spec: LoopSpec
     compensation: str
     gvals: tuple
     arrays: dict
@@ -317,26 +331,27 @@ class _Spec:
     T_in: np.ndarray
     U: np.ndarray
     X0: np.ndarray
-    sensors: SensorNoise | None
     noise_table: np.ndarray
     jumps: np.ndarray
     beta_index: int
     dt: float
+    layout: dict
     state_labels: list = field(default_factory=list)
 
     @classmethod
-    def build(cls, loop, compensation, gains, ndo_lambda, ndo_L, actuators,
-              sensors, observer_input, T, T_in, U, jumps, dt, X0,
-              resolve_switches):
+    def build(cls, loop, spec, T, T_in, U, jumps, dt, X0, resolve_switches):
+        """The fused loop's arrays for ``loop`` (built from ``spec``): its
+        flags from the spec, its state offsets from the named layout."""
         cm = compiled()
-        gains = gains or Gains()
-        gvals = tuple(float(getattr(gains, k)) for k in GAIN_NAMES)
-        _, weights = _law_coefficients(gvals, compensation,
+        compensation = CONTROLLERS[spec.controller]
+        gvals = tuple(float(getattr(spec.gains or Gains(), k))
+                      for k in GAIN_NAMES)
+        _, weights = law_coefficients(gvals, compensation,
                                        cm.relative_degrees)
-        has_ndo = compensation != "none"
-        k0, k1, k2 = (np.array(k) for k in _ndo_gains(
-            tuple(map(float, ndo_lambda)), tuple(map(float, ndo_L))))
+        k0, k1, k2 = (np.array(k) for k in ndo_gains(spec.ndo_lambda,
+                                                      spec.ndo_L))
         c_lo, c_hi = (np.array(c) for c in branch_constants())
+        actuators, sensors = spec.actuators, spec.sensors
         if actuators is not None:
             a = actuators
             act = np.array([a.delta_e_wn, a.delta_e_zeta, a.delta_e_max,
@@ -347,25 +362,44 @@ class _Spec:
             src = BandLimitedNoise(sensors.std_vector, sensors.seed,
                                    sensors.sample_time)
             n = int(math.ceil(T[-1] / sensors.sample_time)) + 2
-            table = np.array([src._sample(k) for k in range(n)])
+            table = np.array([src.sample(k) for k in range(n)])
             bias, ts = sensors.bias_vector, float(sensors.sample_time)
         else:
             table, bias, ts = np.zeros((1, 7)), np.zeros(7), 1.0
+        lag = (spec.sensor_lag.tau_vector if spec.sensor_lag is not None
+               else np.zeros(7))
+        layout = state_layout(loop)
+        if layout["plant"] != slice(0, 7):
+            raise UnsupportedBlockError(
+                f"{loop.name}: the fused loop needs the plant's states "
+                f"first, got {layout['plant']}")
+        has_ndo = compensation != "none"
+        cfg = np.zeros(fused.N_CFG, dtype=np.int64)
+        cfg[fused.CFG_NDO] = has_ndo
+        cfg[fused.CFG_ACT] = actuators is not None
+        cfg[fused.CFG_NOISE] = sensors is not None
+        cfg[fused.CFG_NDO_CMD] = (spec.observer_input == "command"
+                                  and actuators is not None)
+        cfg[fused.CFG_LAG] = spec.sensor_lag is not None
+        for flag, block in ((fused.CFG_NDO_AT, "ndo"),
+                            (fused.CFG_ELEVATOR_AT, "elevator"),
+                            (fused.CFG_LAG_AT, "sensor_lag")):
+            if block in layout:
+                cfg[flag] = layout[block].start
         beta = plant_state_index(loop.state_labels, "beta")
-        cfg = np.array([has_ndo, actuators is not None, sensors is not None,
-                        observer_input == "command" and actuators is not None],
-                       dtype=np.int64)
         arrays = dict(cfg=cfg, c_lo=c_lo, c_hi=c_hi, k0=k0, k1=k1, k2=k2,
                       gains=np.array(gvals),
                       weights=np.array(weights, dtype=float).reshape(-1, 3),
-                      envelope=envelope_bounds(), act=act, bias=bias, ts=ts)
-        return cls(name=loop.name, compensation=compensation, gvals=gvals,
-                   arrays=arrays, T=T, T_in=np.asarray(T_in, dtype=float),
+                      envelope=envelope_bounds(), act=act, bias=bias, ts=ts,
+                      lag=np.asarray(lag, dtype=float))
+        return cls(name=loop.name, spec=spec, compensation=compensation,
+                   gvals=gvals, arrays=arrays, T=T,
+                   T_in=np.asarray(T_in, dtype=float),
                    U=np.ascontiguousarray(U), X0=np.asarray(X0, dtype=float),
-                   sensors=sensors, noise_table=table,
-                   jumps=np.array(jumps, dtype=float),
+                   noise_table=table, jumps=np.array(jumps, dtype=float),
                    beta_index=-1 if (beta is None or not resolve_switches)
-                   else int(beta), dt=float(dt))
+                   else int(beta), dt=float(dt), layout=layout,
+                   state_labels=list(loop.state_labels))
 
     def run(self, P: np.ndarray):
         kernel = compiled().module.run_loop_k
@@ -391,8 +425,8 @@ class _Spec:
                         a["c_lo"], a["c_hi"], a["k0"], a["k1"], a["k2"],
                         a["gains"], a["weights"], a["envelope"],
                         SINGULAR_RTOL, a["act"], self.noise_table, a["ts"],
-                        a["bias"], self.dt, self.jumps, self.beta_index,
-                        _MARGIN, Yi, Ui, progress, fail_y)
+                        a["bias"], a["lag"], self.dt, self.jumps,
+                        self.beta_index, _MARGIN, Yi, Ui, progress, fail_y)
                     error = None
                 except (ArithmeticError, ValueError) as exc:
                     code, error = 3, exc
@@ -418,7 +452,7 @@ class _Spec:
         if code in (1, 2):
             t = float(progress[1])
             return _STATUS[code], t, self._law_error(t, fail_y)
-        t = float(f"{progress[2]:.10g}")      # RK4 reports the step start
+        t = float(progress[2])               # RK4 reports the step start
         what = (f"RK4 right-hand side failed ({type(error).__name__}: "
                 f"{error})" if error is not None else
                 "RK4 state became non-finite (NaN or Inf)")
@@ -429,13 +463,19 @@ class _Spec:
     def _law_error(self, t, y):
         """The message of the error simulate() raises: the reference law
         evaluated on the failing stage's inputs."""
-        x = y[:7]
-        if self.sensors is not None:
-            src = BandLimitedNoise(self.sensors.std_vector, self.sensors.seed,
-                                   self.sensors.sample_time)
-            x = (x + self.sensors.bias_vector) + src(t)
+        x = y[self.layout["plant"]]
+        sensors, lag = self.spec.sensors, self.spec.sensor_lag
+        if sensors is not None:
+            src = BandLimitedNoise(sensors.std_vector, sensors.seed,
+                                   sensors.sample_time)
+            x = (x + sensors.bias_vector) + src(t)
+        if lag is not None:
+            x = x.copy()
+            lagged = [STATE_NAMES.index(n) for n in lag.states]
+            x[lagged] = y[self.layout["sensor_lag"]]
         yr = _ufun(self.T_in, self.U, t)[:2]
-        w_hat = y[7:13].tolist() if self.compensation != "none" else None
+        w_hat = (y[self.layout["ndo"]][:6].tolist()
+                 if self.compensation != "none" else None)
         try:
             control_law(t, x.tolist(), (float(yr[0]), float(yr[1])), w_hat,
                         self.gvals, self.compensation)

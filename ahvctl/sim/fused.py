@@ -83,35 +83,71 @@ def measured_to(x, bias, table, ts, t, out):
             out[j] = (x[j] + bias[j]) + (a + frac * (table[k + 1, j] - a))
 
 
+#: Entries of the fused loop's ``cfg`` (int64): which blocks the loop has
+#: and the offsets of their states, from the named state layout
+#: (:func:`ahvctl.sim.loop.state_layout`, read by ahvctl.sim.batch).
+CFG_NDO, CFG_ACT, CFG_NOISE, CFG_NDO_CMD, CFG_LAG = 0, 1, 2, 3, 4
+CFG_NDO_AT, CFG_ELEVATOR_AT, CFG_LAG_AT = 5, 6, 7
+N_CFG = 8
+
+
+@_jit_inline
+def lag_output_to(y, lo, raw, tau, out):
+    """The sensor lag's output (ahvctl.blocks.sensor_lag) into out: the lag
+    state y[lo + k] of each lagged state j (tau[j] > 0, in order), the
+    input raw[j] of the others."""
+    k = lo
+    for j in range(7):
+        if tau[j] > 0.0:
+            out[j] = y[k]
+            k += 1
+        else:
+            out[j] = raw[j]
+
+
+@_jit_inline
+def lag_rhs_to(y, lo, raw, tau, dy):
+    """The sensor lag's right side into dy[lo:]: (raw_j - s) / tau_j."""
+    k = lo
+    for j in range(7):
+        if tau[j] > 0.0:
+            dy[k] = (raw[j] - y[k]) / tau[j]
+            k += 1
+
+
 @_jit_inline
 def loop_signals_to(t, y, T_in, U, cfg, c_lo, c_hi, gains, weights, envelope,
                     rtol, act, noise, noise_ts, bias, wk):
     """The Fig. 1 loop's internal signals at (t, y), as the scheduled
     interconnect forms them, into the work arrays ``wk`` = (u_ext (8),
-    measured state (7), lie terms (N_LIE), law result (4), plant input
+    sensor output (7), lie terms (N_LIE), law result (4), plant input
     [delta_e, beta_c] (2), F (7), six zeros, searchsorted hint (1, int),
     x_calls_to of the plant state and of the measured one (N_XC each;
-    the first serves both without sensor noise)).  ``cfg`` = [has_ndo,
-    has_act, has_noise, ndo_reads_command].  Returns the control law's
-    status."""
-    u_ext, xm, lt, res, u_pl, _, zero6, hint, xc_y, xc_m = wk
+    the first serves both when the true state is read), the sensor lag's
+    output (7), its time constants (7; 0: not lagged)).  ``cfg``: see
+    the CFG_* entries.  Returns the control law's status."""
+    u_ext, xm, lt, res, u_pl, _, zero6, hint, xc_y, xc_m, xl, tau = wk
     input_to(T_in, U, t, u_ext, hint)
-    if cfg[2]:
+    if cfg[CFG_NOISE]:
         measured_to(y, bias, noise, noise_ts, t, xm)
         x = xm
         xc = xc_m
     else:
         x = y
         xc = xc_y
+    if cfg[CFG_LAG]:
+        lag_output_to(y, cfg[CFG_LAG_AT], x, tau, xl)
+        x = xl
+        xc = xc_m
     x_calls_to(x, xc)
-    if cfg[0]:
-        w, wo = y, 7
+    if cfg[CFG_NDO]:
+        w, wo = y, cfg[CFG_NDO_AT]
     else:
         w, wo = zero6, 0
     st = control_law_to(x, u_ext, w, wo, gains, weights, c_lo, c_hi,
                         envelope, rtol, xc, lt, res)
-    if cfg[1]:
-        e = 25 if cfg[0] else 7
+    if cfg[CFG_ACT]:
+        e = cfg[CFG_ELEVATOR_AT]
         u_pl[0] = min(max(y[e], -act[2]), act[2])
         u_pl[1] = min(max(res[1], act[4]), act[5])
     else:
@@ -140,19 +176,24 @@ def loop_rhs_to(t, y, T_in, U, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
                              envelope, rtol, act, noise, noise_ts, bias, wk)
     if status != 0:
         return status
-    _, xm, _, res, u_pl, F, zero6, _, xc_y, xc_m = wk
-    if cfg[2]:
+    _, xm, _, res, u_pl, F, zero6, _, xc_y, xc_m, xl, tau = wk
+    if cfg[CFG_NOISE] or cfg[CFG_LAG]:
         x_calls_to(y, xc_y)
-        x, xc = xm, xc_m            # what the sensor block gives both
+        x, xc = xm, xc_m            # what the sensors give both
+        if cfg[CFG_LAG]:
+            x = xl
     else:
         x, xc = y, xc_y
     plant_rhs_to(y, u_pl, dist, c_plant_lo, c_plant_hi, xc_y, dy)
-    if cfg[0]:
-        ue = res if cfg[3] else u_pl
-        ndo_rhs_to(y, 7, x, ue, k0, k1, k2, c_lo, c_hi, xc, zero6, F, dy, 7)
-    if cfg[1]:
-        e = 25 if cfg[0] else 7
+    if cfg[CFG_NDO]:
+        ue = res if cfg[CFG_NDO_CMD] else u_pl
+        o = cfg[CFG_NDO_AT]
+        ndo_rhs_to(y, o, x, ue, k0, k1, k2, c_lo, c_hi, xc, zero6, F, dy, o)
+    if cfg[CFG_ACT]:
+        e = cfg[CFG_ELEVATOR_AT]
         elevator_rhs_to(y, e, res[0], act, dy, e)
+    if cfg[CFG_LAG]:
+        lag_rhs_to(y, cfg[CFG_LAG_AT], xm if cfg[CFG_NOISE] else y, tau, dy)
     return 0
 
 
@@ -231,7 +272,7 @@ def _store_outputs_k(Uo, i, u_pl, res):
 @_jit
 def run_loop_k(T_in, U, t_out, y0, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
                k0, k1, k2, gains, weights, envelope, rtol, act, noise,
-               noise_ts, bias, dt, jumps, beta_index, margin, Y, Uo,
+               noise_ts, bias, lag, dt, jumps, beta_index, margin, Y, Uo,
                progress, fail_y):
     """Integrate the fused loop as solve_ivp does with ahvctl.tools.solvers.RK4.
 
@@ -242,7 +283,8 @@ def run_loop_k(T_in, U, t_out, y0, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
     so the states on ``t_out`` equal simulate()'s.  Fills ``Y`` (states)
     and ``Uo`` (delta_e, beta_c, delta_e_cmd, beta_c_cmd) row by row;
     ``progress`` = [rows written, time of failure, step start, step end],
-    ``fail_y`` the state at which the control law failed.  Returns a status
+    ``fail_y`` the state at which the control law failed; ``lag`` the
+    sensor lag's time constants (7; 0: not lagged).  Returns a status
     (ST_*).
 
     The outputs at a row are those of the loop at (t_out[row], Y[row]);
@@ -260,7 +302,7 @@ def run_loop_k(T_in, U, t_out, y0, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
     u_ext = np.empty(U.shape[0])
     wk = (u_ext, np.empty(7), np.empty(N_LIE), np.zeros(4), np.empty(2),
           np.empty(7), np.zeros(6), np.zeros(1, dtype=np.int64),
-          np.empty(N_XC), np.empty(N_XC))
+          np.empty(N_XC), np.empty(N_XC), np.empty(7), lag)
     rk = np.zeros((8, nx))
     rk[0] = y0
     pend = (np.empty(64), np.zeros(64, dtype=np.bool_),

@@ -1,11 +1,27 @@
-"""The closed loop of the paper's Fig. 1, built with ``ct.interconnect``.
+"""The one builder: a loop specification -> blocks, wiring, state layout.
 
-::
+The closed loop of the paper's Fig. 1, built with ``ct.interconnect``::
 
 {DIAGRAM}
 
-Blocks are wired by signal name.  The baseline loop (``controller=
-'baseline'``) has no observer: the controller has no ``w_hat`` inputs.
+and its sampled-data form (controller and observer discrete, ``dt = Ts``,
+with a zero-order hold on the continuous plant)::
+
+{SAMPLED_DIAGRAM}
+
+:func:`loop_blocks` turns a :class:`~ahvctl.sim.spec.LoopSpec` into the
+blocks of both parts, each with its signals renamed where the loop needs
+it; :func:`closed_loop` joins them into one interconnect (the
+continuous loop) and :func:`sampled_loop` into a continuous and a
+discrete one (:class:`SampledLoop`).  :func:`state_layout` names the
+slice of the state vector each block owns: the batch engine and the
+run preparation read offsets from it, never type them.
+
+Blocks are wired by signal name and keep their documented names: the
+builder renames a copy's outputs to ``delta_e_cmd, beta_c_cmd`` (with
+actuators) and its state inputs to ``V_meas ...`` (with sensors or a
+sensor lag).  The baseline loop (``controller='baseline'``) has no
+observer: the controller has no ``w_hat`` inputs.
 
 Parameters of the blocks have distinct names (plant ``D_*``, observer
 ``ndo_*``, controller ``c1k, c2k``): python-control merges them into one
@@ -17,42 +33,38 @@ nominal model by construction.
 from __future__ import annotations
 
 import textwrap
+from dataclasses import dataclass, field
 
 import control as ct
 
 from ..blocks.actuators import (
-    COMMANDED,
-    MEASURED,
-    ActuatorLimits,
-    SensorNoise,
-    elevator_system,
-    engine_limit_system,
-    sensor_system,
+    COMMANDED, MEASURED, elevator_system, engine_limit_system, sensor_system,
 )
 from ..blocks.controllers import Gains, controller_system
+from ..blocks.discrete import (
+    discrete_controller_system, discrete_observer_system,
+)
 from ..blocks.observer import observer_system
 from ..blocks.plant import plant_system
+from ..blocks.sensor_lag import sensor_lag_system
 from ..constants import (
-    COMMAND_NAMES,
-    DISTURBANCE_NAMES,
-    INPUT_NAMES,
-    NDO_L,
-    NDO_LAMBDA,
-    STATE_NAMES,
+    COMMAND_NAMES, DEFAULT_DT, DISTURBANCE_NAMES, INPUT_NAMES, STATE_NAMES,
     W_HAT,
 )
-from ..errors import check_choice
+from ..errors import LoopSpecError
 from ..tools.interconnect import scheduled
+from .spec import CONTROLLERS, OBSERVER_INPUTS, LoopSpec, spec_from
 
-__all__ = ["closed_loop", "loop_with_estimate_input", "CONTROLLERS", "LOOP_INPUTS",
-           "DIAGRAM", "OBSERVER_INPUTS"]
+__all__ = ["closed_loop", "sampled_loop", "loop_blocks", "LoopBlocks",
+           "SampledLoop", "state_layout", "block_compensation",
+           "renamed", "loop_with_estimate_input", "CONTROLLERS",
+           "LOOP_INPUTS", "DIAGRAM", "SAMPLED_DIAGRAM", "OBSERVER_INPUTS",
+           "SENSED"]
 
-#: Controller names accepted by :func:`closed_loop` -> compensation.
-CONTROLLERS = {"ndobc": "full", "baseline": "none", "naive": "naive"}
-#: What the NDO reads as the control input, with actuators.
-OBSERVER_INPUTS = ("actual", "command")
 #: External inputs of the closed loop, in order.
 LOOP_INPUTS = COMMAND_NAMES + DISTURBANCE_NAMES
+#: What the sensor block gives the sensor lag (its outputs renamed).
+SENSED = tuple(f"{n}_sensed" for n in STATE_NAMES)
 #: The loop as drawn in the module docstring.
 DIAGRAM = """\
                  d1..d6
@@ -68,134 +80,69 @@ DIAGRAM = """\
                       +------------|  ndo   |<-----------------------------+
                                    |(eq. 15)|        (and x to the controller)
                                    +--------+"""
+#: The sampled-data loop, as drawn in the module docstring.
+SAMPLED_DIAGRAM = """\
+          discrete part (dt = Ts)                 continuous part
+     +-----------------------------+ ZOH   +-----------------------------+
+yr ->| controller <-- w_hat -- ndo |------>| (actuators) --> plant  ---+ |--> x(t)
+     |     ^                   ^   | u[k]  |                  (sensors)| |
+     +-----|-------------------|---+       +---------------------------|-+
+           +---- x[k] ---------+------<-- sample at t_k = k Ts <-------+"""
 if __doc__:         # python -OO strips docstrings
-    __doc__ = __doc__.replace("{DIAGRAM}", textwrap.indent(DIAGRAM, "    "))
+    __doc__ = (__doc__.replace("{DIAGRAM}", textwrap.indent(DIAGRAM, "    "))
+               .replace("{SAMPLED_DIAGRAM}",
+                        textwrap.indent(SAMPLED_DIAGRAM, "    ")))
 
 
-def closed_loop(controller="ndobc", perturbations=None, *,
-                gains: Gains | None = None, ndo_lambda=NDO_LAMBDA,
-                ndo_L=NDO_L, name: str | None = None,
-                backend: str | None = None, schedule: bool = True,
-                actuators: ActuatorLimits | None = None,
-                sensors: SensorNoise | None = None,
-                observer_input: str = "actual",
-                observer: ct.NonlinearIOSystem | None = None,
-                ) -> ct.InterconnectedSystem:
-    """The closed loop of Fig. 1, optionally with actuators and sensors.
+# ---------------------------------------------------------------------------
+# the blocks of a spec, renamed for the loop
+# ---------------------------------------------------------------------------
+@dataclass
+class LoopBlocks:
+    """The blocks of a loop, renamed for their places in it.
 
-    ::
-
-        yr --> controller --(delta_e_cmd)--> elevator --(delta_e)--+
-                  ^   ^    (beta_c_cmd)--> engine_limit --(beta_c)-+--> plant
-                  |   |                                            |     |
-                  |   +--- w_hat --- ndo <-- x_meas, u (actual or  |     x
-                  +------------------ x_meas <-- sensors <---------|-----+
-
-    Without ``actuators`` the controller's outputs are the plant inputs
-    ``delta_e, beta_c``; without ``sensors`` the controller and the NDO read
-    the true state.  Blocks keep their documented signal names: the builder
-    renames a copy's outputs to ``delta_e_cmd, beta_c_cmd`` and its state
-    inputs to ``V_meas ...`` where the loop needs it.
-
-    Parameters
+    Attributes
     ----------
-    controller : {'ndobc', 'baseline', 'naive'} or control.NonlinearIOSystem
-        ``'ndobc'``: the paper's composite law with the NDO; ``'baseline'``:
-        nonlinear dynamic inversion without observer; ``'naive'``: the NDO
-        with compensation only where the disturbance meets the input.  Or a
-        block of one's own with inputs ``V ... beta_dot, yr_V, yr_h`` (and
-        ``w_hat1..6`` to get the NDO) and outputs ``delta_e, beta_c``.
-    perturbations : optional
-        Plant perturbations (see :func:`ahvctl.model.perturbation_dict`).
-    gains : Gains, optional
-        Controller gains (default: the paper's).
-    ndo_lambda, ndo_L : optional
-        Observer gains (default: the paper's).
-    name : str, optional
-        System name (default ``'ahv_<controller>'``).
-    backend : {'numba', 'python'}, optional
-        Implementation of the blocks' inner loops (default: numba if
-        installed; ``'python'`` is the plain-Python reference).
-    schedule : bool
-        Evaluate each block once per call in a precomputed order
-        (:func:`ahvctl.tools.interconnect.scheduled`, the default) instead of
-        python-control's iteration; the results are identical.
-    actuators : ActuatorLimits, optional
-        Add the elevator actuator and the throttle-command limit
-        (:mod:`ahvctl.blocks.actuators`).  Default: the paper's ideal actuators.
-    sensors : SensorNoise, optional
-        Add the sensor block: the controller and the NDO read the measured
-        state.  Default: they read the true state.
-    observer_input : {'actual', 'command'}
-        With actuators: the NDO reads the actual surface position and
-        throttle command after the limit (``'actual'``, assumed measured)
-        or the controller's commands (``'command'``: actuator lag and
-        saturation then become part of the estimated disturbance).
-    observer : control.NonlinearIOSystem, optional
-        An observer of one's own in place of the NDO (inputs ``V ...
-        beta_dot, delta_e, beta_c``, outputs including ``w_hat1..6``).
-
-    Returns
-    -------
-    control.InterconnectedSystem
-        Inputs ``yr_V, yr_h, d1..d6``; outputs the true plant state
-        (``V ... beta_dot``), ``delta_e, beta_c``, with actuators
-        ``delta_e_cmd, beta_c_cmd, delta_e_rate``, and with an observer
-        ``w_hat1..6``, ``xbar_hat_*`` and ``w_dot_hat1..6``.
-        States: the plant's 7 (``plant_V`` ...), the observer's 18, then
-        the elevator's 2 (``elevator_delta_e``, ``elevator_delta_e_r``).
-
-    Raises
-    ------
-    ValueError
-        Unknown controller or observer input, a controller block without
-        the outputs ``delta_e, beta_c``.
+    spec : LoopSpec
+    continuous : list of control.InputOutputSystem
+        Continuous-time blocks, in state order: plant, (continuous NDO),
+        (controller, continuous loop only), (elevator, engine limit),
+        (sensors), (sensor lag).
+    discrete : list of control.InputOutputSystem
+        The discrete blocks of a sampled loop (observer, controller);
+        empty for the continuous loop.
+    compensation : {'full', 'naive', 'none'}
+        Whether the controller reads ``w_hat``.
+    outputs : list of str
+        The continuous loop's outputs: the plant state, ``delta_e,
+        beta_c``, with actuators ``delta_e_cmd, beta_c_cmd,
+        delta_e_rate``, then the observer's outputs.
+    measured : list of str
+        The names under which the controller and the observer read the
+        state (the state itself, or ``V_meas ...``).
     """
-    check_choice("observer_input", observer_input, OBSERVER_INPUTS)
-    if isinstance(controller, str):
-        compensation = CONTROLLERS[check_choice("controller", controller,
-                                                CONTROLLERS)]
-        ctrl = controller_system(compensation, gains, backend=backend)
-        label = controller
-    else:
-        ctrl, label = controller, controller.name
-        compensation = block_compensation(ctrl)
-    blocks = [plant_system(perturbations, backend=backend)]
-    outputs = list(STATE_NAMES + INPUT_NAMES)
-    measured = dict(zip(STATE_NAMES, MEASURED)) if sensors else {}
-    commanded = dict(zip(INPUT_NAMES, COMMANDED)) if actuators else {}
-    if compensation != "none":
-        ndo = observer or observer_system(ndo_lambda, ndo_L, backend=backend)
-        seen = dict(measured)
-        if observer_input == "command":
-            seen.update(commanded)
-        blocks.append(_renamed(ndo, inputs=seen))
-    blocks.append(_renamed(ctrl, inputs=measured, outputs=commanded))
-    if actuators:
-        blocks += [elevator_system(actuators), engine_limit_system(actuators)]
-        outputs += list(COMMANDED) + ["delta_e_rate"]
-    if sensors:
-        blocks.append(sensor_system(sensors))
-    if compensation != "none":
-        outputs += [n for n in blocks[1].output_labels if n not in outputs]
-    loop = ct.interconnect(
-        blocks, inputs=list(LOOP_INPUTS), outputs=outputs,
-        name=name or f"ahv_{label}")
-    return scheduled(loop) if schedule else loop
+
+    spec: LoopSpec
+    continuous: list
+    discrete: list = field(default_factory=list)
+    compensation: str = "full"
+    outputs: list = field(default_factory=list)
+    measured: list = field(default_factory=list)
 
 
 def block_compensation(ctrl) -> str:
     """``'full'`` for a controller block of one's own that reads w_hat1..6,
-    else ``'none'``; a ValueError if it lacks the outputs delta_e, beta_c."""
+    else ``'none'``; a LoopSpecError if it lacks the outputs delta_e,
+    beta_c."""
     missing = set(INPUT_NAMES) - set(ctrl.output_labels)
     if missing:
-        raise ValueError(f"controller block {ctrl.name!r} has no "
-                         f"output(s) {sorted(missing)}; its outputs must "
-                         f"include {', '.join(INPUT_NAMES)}")
+        raise LoopSpecError(f"controller block {ctrl.name!r} has no "
+                            f"output(s) {sorted(missing)}; its outputs must "
+                            f"include {', '.join(INPUT_NAMES)}")
     return "full" if set(W_HAT) <= set(ctrl.input_labels) else "none"
 
 
-def _renamed(block, inputs=None, outputs=None):
+def renamed(block, inputs=None, outputs=None):
     """A copy of ``block`` with signals renamed (``{old: new}``), or the
     block itself when nothing is renamed."""
     ins = {k: v for k, v in (inputs or {}).items() if k in block.input_labels}
@@ -208,6 +155,296 @@ def _renamed(block, inputs=None, outputs=None):
         inputs=[ins.get(n, n) for n in block.input_labels],
         outputs=[outs.get(n, n) for n in block.output_labels])
     return copy
+
+
+def _check_discrete(block, role: str, Ts: float) -> None:
+    dt = block.dt
+    if not block.isdtime(strict=True) or dt is True or \
+            abs(float(dt) - Ts) > 1e-9 * Ts:
+        raise LoopSpecError(f"{role} block {block.name!r} must be discrete "
+                            f"with dt = Ts = {Ts:g} s, has dt = {dt}")
+
+
+def loop_blocks(spec: LoopSpec, perturbations=None, *,
+                backend: str | None = None) -> LoopBlocks:
+    """The blocks of the loop ``spec`` describes, renamed for the loop.
+
+    Parameters
+    ----------
+    spec : LoopSpec
+    perturbations : optional
+        Plant perturbations (:func:`ahvctl.model.perturbation_dict`).
+    backend : {'numba', 'python'}, optional
+        Implementation of the blocks' inner loops (default: numba if
+        installed).
+
+    Returns
+    -------
+    LoopBlocks
+    """
+    Ts = spec.sample_time
+    ctrl = spec.controller
+    if isinstance(ctrl, str):
+        compensation = CONTROLLERS[ctrl]
+        ctrl = (controller_system(compensation, spec.gains, backend=backend)
+                if Ts is None else
+                discrete_controller_system(compensation, spec.gains, Ts,
+                                           spec.delay, backend=backend))
+    else:
+        if Ts is not None:
+            _check_discrete(ctrl, "controller", Ts)
+        compensation = block_compensation(ctrl)
+    reads = bool(spec.sensors or spec.sensor_lag)
+    measured = dict(zip(STATE_NAMES, MEASURED)) if reads else {}
+    commanded = dict(zip(INPUT_NAMES, COMMANDED)) if spec.actuators else {}
+
+    plant = [plant_system(perturbations, backend=backend)]
+    ndo, disc, hardware = [], [], []
+    outputs = list(STATE_NAMES + INPUT_NAMES)
+    if compensation != "none":
+        seen = dict(measured)
+        if spec.observer_input == "command":
+            seen.update(commanded)
+        method = spec.observer_method
+        if method == "continuous":
+            ndo = [renamed(observer_system(spec.ndo_lambda, spec.ndo_L,
+                                           backend=backend), inputs=seen)]
+        else:
+            block = (discrete_observer_system(method, Ts, spec.ndo_lambda,
+                                              spec.ndo_L)
+                     if method is not None else spec.observer)
+            if Ts is not None:
+                _check_discrete(block, "observer", Ts)
+                disc.append(renamed(block, inputs=seen))
+            else:
+                ndo = [renamed(block, inputs=seen)]
+    law = renamed(ctrl, inputs=measured, outputs=commanded)
+    if spec.actuators:
+        hardware += [elevator_system(spec.actuators),
+                     engine_limit_system(spec.actuators)]
+        outputs += list(COMMANDED) + ["delta_e_rate"]
+    if spec.sensors:
+        hardware.append(renamed(sensor_system(spec.sensors), outputs=dict(
+            zip(MEASURED, SENSED)) if spec.sensor_lag else None))
+    if spec.sensor_lag:
+        hardware.append(renamed(sensor_lag_system(spec.sensor_lag),
+                                inputs=dict(zip(STATE_NAMES, SENSED))
+                                if spec.sensors else None))
+    if Ts is None:          # state order: plant, observer, actuators, ...
+        cont = plant + ndo + [law] + hardware
+    else:                   # the continuous part; the NDO last
+        cont = plant + hardware + ndo
+        disc.append(law)
+    if compensation != "none":
+        obs_block = (ndo or disc)[0]
+        outputs += [n for n in obs_block.output_labels if n not in outputs]
+    return LoopBlocks(spec, cont, disc, compensation, outputs,
+                      list(MEASURED) if reads else list(STATE_NAMES))
+
+
+# ---------------------------------------------------------------------------
+# the continuous loop
+# ---------------------------------------------------------------------------
+def closed_loop(controller="ndobc", perturbations=None, *,
+                spec: LoopSpec | None = None, backend: str | None = None,
+                schedule: bool = True, **settings) -> ct.InterconnectedSystem:
+    """The closed loop of Fig. 1, optionally with actuators and sensors.
+
+    ::
+
+        yr --> controller --(delta_e_cmd)--> elevator --(delta_e)--+
+                  ^   ^    (beta_c_cmd)--> engine_limit --(beta_c)-+--> plant
+                  |   |                                            |     |
+                  |   +--- w_hat --- ndo <-- x_meas, u (actual or  |     x
+                  +------------------ x_meas <-- (lag) <-- sensors <-----+
+
+    Without ``actuators`` the controller's outputs are the plant inputs
+    ``delta_e, beta_c``; without ``sensors`` (or ``sensor_lag``) the
+    controller and the NDO read the true state.
+
+    Parameters
+    ----------
+    controller : {'ndobc', 'baseline', 'naive'}, control.NonlinearIOSystem or LoopSpec
+        The controller (see :class:`~ahvctl.sim.spec.LoopSpec`), or the
+        whole loop's specification.
+    perturbations : optional
+        Plant perturbations (see :func:`ahvctl.model.perturbation_dict`).
+    spec : LoopSpec, optional
+        The loop's specification (instead of ``controller`` and the
+        settings).
+    backend : {'numba', 'python'}, optional
+        Implementation of the blocks' inner loops (default: numba if
+        installed; ``'python'`` is the plain-Python reference).
+    schedule : bool
+        Evaluate each block once per call in a precomputed order
+        (:func:`ahvctl.tools.interconnect.scheduled`, the default) instead
+        of python-control's iteration; the results are identical.
+    **settings
+        The fields of :class:`~ahvctl.sim.spec.LoopSpec` (``gains``,
+        ``ndo_lambda``, ``ndo_L``, ``actuators``, ``sensors``,
+        ``sensor_lag``, ``observer_input``, ``observer``, ``name``), a
+        shorthand that builds the spec.
+
+    Returns
+    -------
+    control.InterconnectedSystem
+        Inputs ``yr_V, yr_h, d1..d6``; outputs the true plant state
+        (``V ... beta_dot``), ``delta_e, beta_c``, with actuators
+        ``delta_e_cmd, beta_c_cmd, delta_e_rate``, and with an observer
+        ``w_hat1..6``, ``xbar_hat_*`` and ``w_dot_hat1..6``.
+        States: the plant's 7 (``plant_V`` ...), the observer's 18, the
+        elevator's 2 (``elevator_delta_e``, ``elevator_delta_e_r``), the
+        sensor lag's (:func:`state_layout`).
+
+    Raises
+    ------
+    LoopSpecError
+        An unknown controller or observer input, a setting of the wrong
+        type, a controller block without the outputs ``delta_e, beta_c``,
+        a sample time (use :func:`sampled_loop`).
+    """
+    spec = spec_from(controller, spec, **settings)
+    if spec.sampled:
+        raise LoopSpecError("this spec has a sample time: build it with "
+                            "sampled_loop() (or run it with simulate())")
+    parts = loop_blocks(spec, perturbations, backend=backend)
+    loop = ct.interconnect(
+        parts.continuous, inputs=list(LOOP_INPUTS), outputs=parts.outputs,
+        name=spec.name or f"ahv_{spec.label}")
+    loop = scheduled(loop) if schedule else loop
+    loop.spec = spec
+    return loop
+
+
+def state_layout(sys) -> dict[str, slice]:
+    """The slice of the state vector each block of an interconnect owns,
+    by block name (blocks without states are left out)."""
+    out, k = {}, 0
+    for block in sys.syslist:
+        if block.nstates:
+            out[block.name] = slice(k, k + block.nstates)
+        k += block.nstates
+    return out
+
+
+# ---------------------------------------------------------------------------
+# the sampled-data loop
+# ---------------------------------------------------------------------------
+@dataclass
+class SampledLoop:
+    """A continuous part and a discrete part, wired by signal name.
+
+    Attributes
+    ----------
+    continuous : control.InterconnectedSystem
+        Inputs: the held signals (``held``) and ``d1..d6``.
+    discrete : control.InterconnectedSystem
+        ``dt = sample_time``; inputs: the sampled signals (``sampled``) and
+        ``yr_V, yr_h``.
+    held : tuple of str
+        Discrete outputs held (ZOH) as continuous inputs.
+    sampled : tuple of str
+        Continuous outputs sampled as discrete inputs.
+    sample_time : float
+    name : str
+    """
+
+    continuous: ct.InterconnectedSystem
+    discrete: ct.InterconnectedSystem
+    held: tuple
+    sampled: tuple
+    sample_time: float
+    name: str
+
+    def __post_init__(self):
+        c_out, d_out = self.continuous.output_labels, self.discrete.output_labels
+        for names, where, what in ((self.held, d_out, "discrete"),
+                                   (self.sampled, c_out, "continuous")):
+            missing = [n for n in names if n not in where]
+            if missing:
+                raise LoopSpecError(f"{self.name}: signal(s) {missing} are not "
+                                 f"outputs of the {what} part")
+        c_in = list(self.continuous.input_labels)
+        if c_in != list(self.held) + list(DISTURBANCE_NAMES):
+            raise LoopSpecError(f"{self.name}: the continuous part's inputs must "
+                             f"be {list(self.held)} + d1..d6, got {c_in}")
+        d_in = list(self.discrete.input_labels)
+        if d_in != list(self.sampled) + list(COMMAND_NAMES):
+            raise LoopSpecError(f"{self.name}: the discrete part's inputs must "
+                             f"be {list(self.sampled)} + yr_V, yr_h, got {d_in}")
+        if not (self.discrete.dt == self.sample_time):
+            raise LoopSpecError(f"{self.name}: the discrete part has dt = "
+                             f"{self.discrete.dt}, not Ts = {self.sample_time}")
+
+
+def sampled_loop(controller="ndobc", perturbations=None, *,
+                 spec: LoopSpec | None = None, backend: str | None = None,
+                 **settings) -> SampledLoop:
+    """The sampled-data loop: Fig. 1 with a digital controller and observer.
+
+    Parameters
+    ----------
+    controller : str, control.NonlinearIOSystem or LoopSpec
+        As :func:`closed_loop`; a controller block of one's own must be
+        discrete (``dt = sample_time``).
+    perturbations : optional
+        Plant perturbations (:func:`ahvctl.model.perturbation_dict`).
+    spec : LoopSpec, optional
+        The loop's specification (with a ``sample_time``; without one,
+        :data:`~ahvctl.constants.DEFAULT_DT` is used).
+    backend : {'numba', 'python'}, optional
+    **settings
+        The fields of :class:`~ahvctl.sim.spec.LoopSpec`: ``sample_time``
+        (default :data:`~ahvctl.constants.DEFAULT_DT`), ``observer``
+        (``'implicit'``, the default, ``'explicit'``, ``'continuous'``:
+        the continuous NDO integrated with the plant and sampled by the
+        controller, or a discrete block of one's own), ``delay``, gains,
+        actuators (continuous: they act on the held commands), sensors
+        and sensor lag (continuous, sampled by the controller).
+
+    Returns
+    -------
+    SampledLoop
+    """
+    if spec is None and not isinstance(controller, LoopSpec):
+        settings.setdefault("sample_time", DEFAULT_DT)
+    spec = spec_from(controller, spec, **settings)
+    if not spec.sampled:
+        spec = spec.replace(sample_time=DEFAULT_DT)
+    Ts = spec.sample_time
+    parts = loop_blocks(spec, perturbations, backend=backend)
+    cont_blocks, disc_blocks = parts.continuous, parts.discrete
+    commanded = COMMANDED if spec.actuators else INPUT_NAMES
+    cont_out = list(STATE_NAMES)
+    if spec.actuators:
+        cont_out += list(INPUT_NAMES) + ["delta_e_rate"]
+    if spec.sensors or spec.sensor_lag:
+        cont_out += list(MEASURED)
+    for b in cont_blocks:
+        if set(W_HAT) <= set(b.output_labels):      # the continuous NDO
+            cont_out += list(b.output_labels)
+    held = tuple(commanded)
+    produced = {n for b in disc_blocks for n in b.output_labels}
+    needed = [n for b in disc_blocks for n in b.input_labels
+              if n not in produced and n not in COMMAND_NAMES]
+    sampled = tuple(dict.fromkeys(needed))
+    missing = [n for n in sampled if n not in cont_out]
+    if missing:
+        raise LoopSpecError(f"inputs {missing} of the discrete blocks are "
+                            f"not signals of the continuous part {cont_out}")
+    disc_out = list(held) + [n for b in disc_blocks for n in b.output_labels
+                             if n not in held]
+    label = spec.name or f"ahv_{spec.label}_sampled"
+    continuous = scheduled(ct.interconnect(
+        cont_blocks, inputs=list(held + DISTURBANCE_NAMES), outputs=cont_out,
+        name=f"{label}_continuous"))
+    discrete = scheduled(ct.interconnect(
+        disc_blocks, inputs=list(sampled + COMMAND_NAMES),
+        outputs=list(dict.fromkeys(disc_out)), dt=Ts,
+        name=f"{label}_discrete"))
+    loop = SampledLoop(continuous, discrete, held, sampled, Ts, label)
+    loop.spec = spec
+    return loop
 
 
 def loop_with_estimate_input(compensation: str = "full", perturbations=None,

@@ -15,11 +15,13 @@ import control as ct
 import numpy as np
 
 from ..blocks.observer import plant_state_of, remark3_initial_state
+from ..model.equations import thrust_switch
+from ..tools.declarations import start_of
 from ..constants import INPUT_NAMES, STATE_NAMES, W_HAT
 from ..blocks.actuators import COMMANDED
 
 __all__ = ["time_grid", "sample_signal", "loop_inputs", "initial_state",
-           "plant_state_index", "output_order", "with_estimates",
+           "plant_state_index", "rk4_switches", "output_order", "with_estimates",
            "HEAD_OUTPUTS", "JUMP_SHIFT", "JUMP_EPS"]
 
 #: With ``resolve_switches``: a disturbance jump at a breakpoint b is placed
@@ -120,17 +122,42 @@ def plant_state_index(labels, name: str) -> int | None:
                  if "xbar_hat_" not in lb and plant_state_of(lb) == name), None)
 
 
-def initial_state(loop, x_plant, u_plant=None) -> np.ndarray:
-    """Initial state of a loop: the plant at ``x_plant``, observers per
-    Remark 3 (by state name: see
-    :func:`ahvctl.blocks.observer.remark3_initial_state`), and an actuator state
-    named ``<block>_delta_e`` at ``u_plant[0]`` (its rate state at zero)."""
-    X0 = remark3_initial_state(x_plant, loop.state_labels)
-    if u_plant is not None:
-        for k, label in enumerate(loop.state_labels):
-            if label.endswith("_delta_e") and "xbar_hat_" not in label:
-                X0[k] = u_plant[0]
+def initial_state(loop, x_plant, u_trim=None) -> np.ndarray:
+    """Initial state of a loop (or of one part of a sampled loop).
+
+    By state name: the plant at ``x_plant`` and observers per Remark 3
+    (:func:`ahvctl.blocks.observer.remark3_initial_state`); with
+    ``u_trim``, states named ``<block>_delta_e`` / ``<block>_beta_c`` (an
+    actuator's position, a held or delayed command; their other states at
+    zero) at the trim input; then every block that declared its start
+    (:func:`ahvctl.tools.declarations.declare_start`) as it declared.
+    """
+    labels = list(loop.state_labels)
+    X0 = remark3_initial_state(x_plant, labels)
+    if u_trim is not None:
+        for k, label in enumerate(labels):
+            if "xbar_hat_" in label:
+                continue
+            if label.endswith("_delta_e"):
+                X0[k] = u_trim[0]
+            elif label.endswith("_beta_c"):
+                X0[k] = u_trim[1]
+    k = 0
+    for block in getattr(loop, "syslist", ()):
+        start = start_of(block)
+        if start is not None:
+            X0[k:k + block.nstates] = start(x_plant, u_trim)
+        k += block.nstates
     return X0
+
+
+def rk4_switches(state_labels, jumps=()) -> list:
+    """Switching functions for :class:`ahvctl.tools.solvers.RK4`: the
+    thrust-branch switch of the plant's beta (if the loop has one), then
+    ``t - t_j`` for each disturbance jump."""
+    k = plant_state_index(state_labels, "beta")
+    return ([] if k is None else [lambda t, y, k=k: thrust_switch(y[k])]) + [
+        lambda t, y, tj=tj: t - tj for tj in jumps]
 
 
 #: The outputs every engine returns first, in this order.

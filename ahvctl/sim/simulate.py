@@ -12,7 +12,6 @@ linearly between samples.
 
 from __future__ import annotations
 
-import re
 from typing import Callable
 
 import control as ct
@@ -21,35 +20,38 @@ import numpy as np
 from ..blocks.actuators import check_trim_within
 from ..blocks.trim import trim
 from ..constants import DEFAULT_COMMAND, DEFAULT_DT, STATE_NAMES
-from ..errors import EnvelopeError, SimulationError, check_choice
-from ..model.equations import thrust_switch
+from ..errors import EnvelopeError, LoopSpecError, SimulationError
 from ..tools.solvers import RK4
-from .loop import CONTROLLERS, closed_loop
+from .loop import closed_loop
 from .prepare import (
-    initial_state, loop_inputs, plant_state_index, sample_signal, time_grid,
+    rk4_switches,
+    initial_state, loop_inputs, sample_signal, time_grid,
     with_estimates,
 )
 from .sampled import simulate_sampled
+from .spec import LoopSpec, spec_from
 
 __all__ = ["simulate", "SimulationError", "EnvelopeError", "time_grid",
            "DEFAULT_COMMAND", "sample_signal", "initial_state"]
 
-def simulate(controller: str = "ndobc", *, t_final: float = 150.0,
-             dt: float = DEFAULT_DT, command=DEFAULT_COMMAND,
-             disturbance: Callable | None = None, perturbations=None,
-             x0=None, loop: ct.InterconnectedSystem | None = None,
-             method=RK4, solve_ivp_kwargs: dict | None = None,
-             params: dict | None = None, resolve_switches: bool = True,
-             breakpoints=(), actuators=None, sensors=None,
-             observer_input: str = "actual", sample_time: float | None = None,
-             observer: str | None = None,
-             delay: bool = False) -> ct.TimeResponseData:
+def simulate(controller="ndobc", *, spec: LoopSpec | None = None,
+             t_final: float = 150.0, dt: float = DEFAULT_DT,
+             command=DEFAULT_COMMAND, disturbance: Callable | None = None,
+             perturbations=None, x0=None,
+             loop: ct.InterconnectedSystem | None = None, method=RK4,
+             solve_ivp_kwargs: dict | None = None, params: dict | None = None,
+             resolve_switches: bool = True, breakpoints=(),
+             **settings) -> ct.TimeResponseData:
     """Simulate the closed loop of Fig. 1 from trim.
 
     Parameters
     ----------
-    controller : {'ndobc', 'baseline', 'naive'}
-        Which loop to build (ignored if ``loop`` is given).
+    controller : {'ndobc', 'baseline', 'naive'}, control.NonlinearIOSystem or LoopSpec
+        Which loop to build (see :class:`~ahvctl.sim.spec.LoopSpec`), or
+        the loop's whole specification.
+    spec : LoopSpec, optional
+        The loop's specification (instead of ``controller`` and the
+        settings below).
     t_final : float
         Horizon [s].
     dt : float
@@ -69,12 +71,6 @@ def simulate(controller: str = "ndobc", *, t_final: float = 150.0,
     loop : control.InterconnectedSystem, optional
         A loop from :func:`ahvctl.sim.loop.closed_loop` (or a compatible one) to
         use instead of building one.
-    actuators : ActuatorLimits, optional
-    sensors : SensorNoise, optional
-    observer_input : {'actual', 'command'}
-        Passed to :func:`ahvctl.sim.loop.closed_loop` (ignored if ``loop`` is
-        given): actuator and sensor blocks, off by default.  An elevator
-        actuator starts at the nominal trim's delta_e, at rest.
     method : scipy OdeSolver class or str
         Integration method (default :class:`~ahvctl.tools.solvers.RK4`).
     solve_ivp_kwargs : dict, optional
@@ -97,19 +93,27 @@ def simulate(controller: str = "ndobc", *, t_final: float = 150.0,
         ``JUMP_SHIFT`` = 1e-5 s after the breakpoint (python-control
         interpolates inputs linearly between samples), and the RK4 steps
         are split there; outputs stay on the regular grid.
-    sample_time : float, optional
-        Run the sampled-data loop instead (:mod:`ahvctl.sim.sampled`): the
-        controller and observer are discrete blocks at this sample time
-        [s] (a whole multiple of ``dt`` dividing ``t_final``) with a
-        zero-order hold; the plant stays continuous.  python-control's
-        ``input_output_response`` cannot mix time bases, so this runs
+    **settings
+        The fields of :class:`~ahvctl.sim.spec.LoopSpec`, a shorthand that
+        builds the spec (refused with a prebuilt ``loop``):
+
+        ``actuators`` (ActuatorLimits), ``sensors`` (SensorNoise),
+        ``sensor_lag`` (SensorLag), ``observer_input`` ({'actual',
+        'command'}), ``gains``, ``ndo_lambda``, ``ndo_L``, ``observer``
+        -- blocks off by default; an elevator actuator starts at the
+        nominal trim's delta_e, at rest, a sensor lag at the plant's
+        initial state.
+
+        ``sample_time`` (float): run the sampled-data loop instead
+        (:mod:`ahvctl.sim.sampled`): the controller and observer are
+        discrete blocks at this sample time [s] (a whole multiple of
+        ``dt`` dividing ``t_final``) with a zero-order hold; the plant
+        stays continuous.  python-control's ``input_output_response``
+        cannot mix time bases, so this runs
         :func:`ahvctl.sim.sampled.simulate_sampled`.  Default None: the
-        continuous loop above, unchanged.
-    observer : {'implicit', 'explicit', 'continuous'}, optional
-        With ``sample_time``: the discrete observer (default
-        ``'implicit'``).
-    delay : bool
-        With ``sample_time``: one sample of computation delay.
+        continuous loop above, unchanged.  With it, ``observer``
+        ({'implicit', 'explicit', 'continuous'}, default ``'implicit'``)
+        and ``delay`` (one sample of computation delay).
 
     Returns
     -------
@@ -133,40 +137,47 @@ def simulate(controller: str = "ndobc", *, t_final: float = 150.0,
     ahvctl.tools.lie.SingularDecouplingError
         If A(x) becomes singular (the message gives time and state).
     """
-    if sample_time is None and loop is not None and \
-            hasattr(loop, "sample_time"):
-        sample_time = loop.sample_time      # a SampledLoop: its own Ts
-    if sample_time is not None:
+    if loop is not None:
+        if spec is not None or not isinstance(controller, str) or any(
+                v not in (None, False, "actual") for k, v in settings.items()
+                if k != "sample_time"):
+            raise LoopSpecError("with a prebuilt loop, give the loop's "
+                                "settings to its builder, not to simulate()")
+        spec = getattr(loop, "spec", None)
+        sampled = hasattr(loop, "sample_time")     # a SampledLoop
+        if settings.get("sample_time") is not None and not sampled:
+            raise LoopSpecError("with sample_time, loop must be a "
+                                "SampledLoop (ahvctl.sampled_loop), not a "
+                                "continuous interconnect")
+    else:
+        spec = spec_from(controller, spec, **settings)
+        sampled = spec.sampled
+    if sampled:
         if method is not RK4 or solve_ivp_kwargs:
-            raise ValueError("the sampled-data loop integrates the plant with "
-                             "ahvctl.RK4; method and solve_ivp_kwargs do not "
-                             "apply")
-        if loop is not None and not hasattr(loop, "sample_time"):
-            raise ValueError("with sample_time, loop must be a SampledLoop "
-                             "(ahvctl.sim.sampled.sampled_loop), not a "
-                             "continuous interconnect")
+            raise LoopSpecError("the sampled-data loop integrates the plant "
+                                "with ahvctl.RK4; method and "
+                                "solve_ivp_kwargs do not apply")
+        if loop is not None:
+            return simulate_sampled(
+                loop=loop, sample_time=settings.get("sample_time"),
+                t_final=t_final, dt=dt, command=command,
+                disturbance=disturbance, perturbations=perturbations, x0=x0,
+                params=params, resolve_switches=resolve_switches,
+                breakpoints=breakpoints)
         return simulate_sampled(
-            controller, sample_time=sample_time, observer=observer,
-            delay=delay, t_final=t_final, dt=dt, command=command,
+            spec=spec, t_final=t_final, dt=dt, command=command,
             disturbance=disturbance, perturbations=perturbations, x0=x0,
-            loop=loop, params=params, resolve_switches=resolve_switches,
-            breakpoints=breakpoints, actuators=actuators, sensors=sensors,
-            observer_input=observer_input)
-    if observer is not None or delay:
-        raise ValueError("observer= and delay= choose the discrete blocks of "
-                         "the sampled-data loop: give sample_time too "
-                         f"(got observer={observer!r}, delay={delay!r})")
+            params=params, resolve_switches=resolve_switches,
+            breakpoints=breakpoints)
     T = time_grid(t_final, dt)
     if loop is None:
-        check_choice("controller", controller, CONTROLLERS)
-        loop = closed_loop(controller, perturbations, actuators=actuators,
-                           sensors=sensors, observer_input=observer_input)
+        loop = closed_loop(spec, perturbations)
     elif perturbations is not None:
-        raise ValueError("give perturbations to closed_loop() when passing "
-                         "a prebuilt loop")
+        raise LoopSpecError("give perturbations to closed_loop() when "
+                            "passing a prebuilt loop")
     nominal = trim()                # the paper's start (and actuators')
-    if actuators is not None:
-        check_trim_within(actuators, *nominal.u)
+    if spec is not None and spec.actuators is not None:
+        check_trim_within(spec.actuators, *nominal.u)
     T_in, U, jumps = loop_inputs(T, command, disturbance, breakpoints,
                                  resolve_switches and method is RK4)
     x_plant = nominal.x if x0 is None else np.asarray(x0, dtype=float)
@@ -178,22 +189,19 @@ def simulate(controller: str = "ndobc", *, t_final: float = 150.0,
     if method is RK4:
         kwargs.setdefault("dt", dt)
         if resolve_switches:
-            k = plant_state_index(loop.state_labels, "beta")
-            kwargs["switches"] = (
-                [] if k is None else
-                [lambda t, y, k=k: thrust_switch(y[k])]) + [
-                lambda t, y, tj=tj: t - tj for tj in jumps]
+            kwargs["switches"] = rk4_switches(loop.state_labels, jumps)
+        failures = kwargs.setdefault("failures", [])
     try:
         resp = ct.input_output_response(
             loop, T_in, U, X0, params=params, solve_ivp_method=method,
             solve_ivp_kwargs=kwargs, t_eval=T)
     except RuntimeError as exc:
-        if "solve_ivp failed" in str(exc):
+        if method is RK4 and failures:     # RK4 says where it failed
+            t_fail, _, msg = failures[-1]
+            raise SimulationError(f"{loop.name}: {msg}", t=t_fail) from None
+        if "solve_ivp failed" in str(exc):  # another method: its message
             msg = str(exc).replace("solve_ivp failed: ", "")
-            found = re.search(r"from t=([-+0-9.eE]+)", msg)
-            raise SimulationError(f"{loop.name}: {msg}",
-                                  t=float(found.group(1)) if found else None
-                                  ) from None
+            raise SimulationError(f"{loop.name}: {msg}") from None
         raise
     return with_estimates(resp, loop)
 

@@ -68,10 +68,10 @@ import control as ct
 import numpy as np
 
 from ..errors import ScheduleFallbackWarning
-from .feedthrough import (  # noqa: F401 - re-exported
+from .declarations import (  # noqa: F401 - re-exported
     FEEDTHROUGH_ATTRIBUTE, declare_feedthrough, feedthrough,
 )
-from .feedthrough import block_feedthrough as _block_feedthrough
+from .declarations import block_feedthrough as _block_feedthrough
 
 __all__ = ["ScheduledInterconnect", "scheduled", "declare_feedthrough",
            "feedthrough", "check_internals", "FEEDTHROUGH_ATTRIBUTE",

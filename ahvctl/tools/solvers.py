@@ -118,6 +118,10 @@ class RK4(OdeSolver):
     switch_margin : float, optional
         Half-width (in units of ``g``) of the sliver across a switch;
         positive.  Default 1e-6.
+    failures : list, optional
+        A failing step appends ``(t, t_new, message)`` to it (the step's
+        start and end, and the message ``solve_ivp`` reports), so that a
+        caller learns where the integration failed without parsing text.
     **extraneous
         Other options (e.g. ``rtol``, ``atol``, ``max_step``) have no effect;
         a warning is issued for them, as SciPy's own solvers do.
@@ -181,9 +185,11 @@ class RK4(OdeSolver):
         first_step: float | None = None,
         switches: Sequence[Callable[[float, NDArray], float]] = (),
         switch_margin: float = 1e-6,
+        failures: list | None = None,
         **extraneous: object,
     ) -> None:
         warn_extraneous(extraneous)
+        self._failures = failures
         self._switches = tuple(switches)
         if not (np.isfinite(switch_margin) and switch_margin > 0):
             raise ValueError(f"`switch_margin` must be positive and finite, "
@@ -330,6 +336,8 @@ class RK4(OdeSolver):
         for _ in range(12):
             result = self._attempt(t, y, t_new)
             if isinstance(result, str):
+                if self._failures is not None:
+                    self._failures.append((float(t), float(t_new), result))
                 return False, result
             y_new, stages = result
             if not check:

@@ -43,7 +43,7 @@ u = trim.u + np.array([0.01, 0.05])
 T = np.arange(600) * Ts
 U = np.repeat(np.concatenate([x, u])[:, None], len(T), axis=1)
 
-w_true = -ahvctl.sim.sampled.known_part(list(x), list(u))[XBAR_NAMES.index("q")]
+w_true = -ahvctl.blocks.discrete.known_part(list(x), list(u))[XBAR_NAMES.index("q")]
 estimates = {}
 for method in ("explicit", "implicit"):
     ndo = ahvctl.discrete_observer_system(method, Ts)

@@ -1,9 +1,13 @@
-"""Which outputs of a block depend directly on which inputs.
+"""What a block declares about itself for the loops that use it.
 
-A block declares it (:func:`declare_feedthrough`) where it is built; a loop
-builder or a scheduler reads it (:func:`feedthrough`).  The declaration
-lives here, below both, so that a block knows nothing of the loops it is
-used in.
+* which outputs depend directly on which inputs (:func:`declare_feedthrough`,
+  read by :func:`feedthrough`): a scheduler orders the blocks by it;
+* how its states start (:func:`declare_start`, read by :func:`start_of`):
+  a run's initial state is assembled from it.
+
+A block declares them where it is built; loop builders and engines read
+them.  The declarations live here, below both, so that a block knows
+nothing of the loops it is used in.
 """
 
 from __future__ import annotations
@@ -12,10 +16,34 @@ import control as ct
 import numpy as np
 
 __all__ = ["declare_feedthrough", "feedthrough", "block_feedthrough",
-           "FEEDTHROUGH_ATTRIBUTE"]
+           "FEEDTHROUGH_ATTRIBUTE", "declare_start", "start_of",
+           "START_ATTRIBUTE"]
 
 #: Attribute that :func:`declare_feedthrough` sets on a block.
 FEEDTHROUGH_ATTRIBUTE = "ahvctl_feedthrough"
+#: Attribute that :func:`declare_start` sets on a block.
+START_ATTRIBUTE = "ahvctl_start"
+
+
+def declare_start(sys, start):
+    """Declare how a block's states start.
+
+    Parameters
+    ----------
+    sys : control.InputOutputSystem
+        The block (modified in place and returned).
+    start : callable
+        ``start(x_plant, u_trim) -> array (nstates,)``: the block's initial
+        state for a run whose plant starts at ``x_plant`` with the trim
+        input ``u_trim``.
+    """
+    setattr(sys, START_ATTRIBUTE, start)
+    return sys
+
+
+def start_of(sys):
+    """The start function a block declared, or None."""
+    return getattr(sys, START_ATTRIBUTE, None)
 
 
 def declare_feedthrough(sys, direct) -> ct.InputOutputSystem:

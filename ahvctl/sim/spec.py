@@ -1,0 +1,298 @@
+"""The loop, described once: :class:`LoopSpec`.
+
+A loop specification says which blocks the Fig. 1 loop has and how they
+are set, and nothing about how it is run.  Every engine and analysis takes
+one and asks the one builder (:mod:`ahvctl.sim.loop`) for the blocks, the
+wiring, the named state layout and the initial state:
+
+* :func:`ahvctl.simulate` -- ``ct.input_output_response`` over the
+  ``ct.interconnect`` loop (or, with a sample time, the sampled-data
+  simulator of :mod:`ahvctl.sim.sampled`);
+* :func:`ahvctl.simulate_batch` -- the compiled batch engine;
+* :mod:`ahvctl.analysis.margins` -- linear and simulated margins;
+* the studies (reproduce, sweep, montecarlo, ablation), which pass it on.
+
+The keyword arguments of those functions (``controller=``,
+``actuators=``, ``sample_time=`` ...) are a shorthand that builds a spec
+(:func:`as_spec`).  An engine that cannot run a part of a spec refuses it
+by name (:meth:`LoopSpec.refuse`), so that no block is dropped silently.
+
+Adding a block: write it (a ``ct.nlsys`` with named signals, declaring
+its feedthrough and start, :mod:`ahvctl.tools.declarations`), add its
+option here, place it in the wiring of :func:`ahvctl.sim.loop.loop_blocks`,
+and give the batch engine its kernel (or let the engine refuse it).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass, fields, replace
+
+import control as ct
+import numpy as np
+
+from ..blocks.actuators import ActuatorLimits, SensorNoise
+from ..blocks.controllers import Gains
+from ..blocks.sensor_lag import SensorLag
+from ..constants import NDO_L, NDO_LAMBDA
+from ..errors import LoopSpecError, UnsupportedBlockError, check_choice
+
+__all__ = ["LoopSpec", "as_spec", "spec_from", "CONTROLLERS", "OBSERVER_INPUTS",
+           "OBSERVERS", "SPEC_KEYWORDS"]
+
+#: Controller names -> compensation of eq. (18).
+CONTROLLERS = {"ndobc": "full", "baseline": "none", "naive": "naive"}
+#: What the NDO reads as the control input, with actuators.
+OBSERVER_INPUTS = ("actual", "command")
+#: Observer names: the paper's continuous NDO (eq. 15), and with a sample
+#: time its discrete forms (:mod:`ahvctl.blocks.discrete`).
+OBSERVERS = ("implicit", "explicit", "continuous")
+
+
+def _is_block(value) -> bool:
+    return isinstance(value, ct.InputOutputSystem)
+
+
+@dataclass(frozen=True)
+class LoopSpec:
+    """The Fig. 1 loop: which blocks, and their settings.
+
+    Attributes
+    ----------
+    controller : {'ndobc', 'baseline', 'naive'} or control.NonlinearIOSystem
+        The control law of eq. (18) by name, or a block of one's own
+        (inputs ``V ... beta_dot, yr_V, yr_h`` [, ``w_hat1..6``], outputs
+        ``delta_e, beta_c``; discrete with ``dt = sample_time`` in a
+        sampled loop).
+    gains : Gains, optional
+        Controller gains c_ik (default: the paper's).
+    observer : {"continuous", "implicit", "explicit"}, block or None
+        The disturbance observer: the paper's NDO (``'continuous'``; with
+        a sample time also ``'implicit'`` or ``'explicit'``, its discrete
+        forms), or a block of one's own (inputs ``V ... beta_dot,
+        delta_e, beta_c``, outputs including ``w_hat1..6``).  Default:
+        ``'continuous'``, or ``'implicit'`` with a sample time.  Not used
+        by a controller without ``w_hat`` inputs (the baseline).
+    ndo_lambda, ndo_L : sequence of float
+        NDO gains (default: the paper's).
+    observer_input : {'actual', 'command'}
+        With actuators: the NDO reads the actual surface position and
+        throttle (``'actual'``) or the controller's commands.
+    actuators : ActuatorLimits, optional
+        Elevator actuator with rate and position limits, throttle-command
+        limit (default: the paper's ideal actuators).
+    sensors : SensorNoise, optional
+        Sensor noise and bias (default: the true state is read).
+    sensor_lag : SensorLag, optional
+        First-order lags of the measurements (default: none).
+    sample_time : float, optional
+        Ts [s]: controller and observer as discrete blocks with a
+        zero-order hold (default None: the continuous loop).
+    delay : bool
+        With a sample time: one sample of computation delay.
+    name : str, optional
+        System name (default ``'ahv_<controller>'``).
+
+    Raises
+    ------
+    LoopSpecError
+        An unknown name, a setting of the wrong type, or settings that do
+        not go together (a discrete observer without a sample time).
+    """
+
+    controller: object = "ndobc"
+    gains: Gains | None = None
+    observer: object = None
+    ndo_lambda: tuple = NDO_LAMBDA
+    ndo_L: tuple = NDO_L
+    observer_input: str = "actual"
+    actuators: ActuatorLimits | None = None
+    sensors: SensorNoise | None = None
+    sensor_lag: SensorLag | None = None
+    sample_time: float | None = None
+    delay: bool = False
+    name: str | None = None
+
+    def __post_init__(self):
+        c = self.controller
+        if isinstance(c, str):
+            _choice("controller", c, CONTROLLERS)
+        elif not _is_block(c):
+            raise LoopSpecError(
+                f"controller must be one of {', '.join(CONTROLLERS)} or a "
+                f"control.NonlinearIOSystem, got {type(c).__name__}")
+        for attr, kind in (("gains", Gains), ("actuators", ActuatorLimits),
+                           ("sensors", SensorNoise),
+                           ("sensor_lag", SensorLag)):
+            value = getattr(self, attr)
+            if value is not None and not isinstance(value, kind):
+                raise LoopSpecError(
+                    f"{attr} must be an ahvctl.{kind.__name__} or None, got "
+                    f"{type(value).__name__}")
+        _choice("observer_input", self.observer_input, OBSERVER_INPUTS)
+        for attr in ("ndo_lambda", "ndo_L"):
+            value = getattr(self, attr)
+            try:
+                vals = tuple(float(v) for v in value)
+            except (TypeError, ValueError):
+                raise LoopSpecError(f"{attr} must be a sequence of numbers, "
+                                    f"got {value!r}") from None
+            object.__setattr__(self, attr, vals)
+        ts = self.sample_time
+        if ts is not None:
+            if not (isinstance(ts, numbers.Real) and not isinstance(
+                    ts, (bool, np.bool_)) and math.isfinite(ts) and ts > 0):
+                raise LoopSpecError(f"sample_time must be a positive finite "
+                                    f"number of seconds, got {ts!r}")
+            object.__setattr__(self, "sample_time", float(ts))
+        if not isinstance(self.delay, (bool, np.bool_)):
+            raise LoopSpecError(f"delay must be True or False, got "
+                                f"{self.delay!r}")
+        if self.delay and ts is None:
+            raise LoopSpecError("delay (one sample of computation delay) "
+                                "needs a sample_time")
+        o = self.observer
+        if isinstance(o, str):
+            _choice("observer", o, OBSERVERS)
+            if o != "continuous" and ts is None:
+                raise LoopSpecError(
+                    f"observer {o!r} is a discrete NDO: give sample_time too "
+                    "(without it the loop has the continuous NDO)")
+        elif o is not None and not _is_block(o):
+            raise LoopSpecError(
+                f"observer must be one of {', '.join(OBSERVERS)}, a "
+                f"control.NonlinearIOSystem or None, got {type(o).__name__}")
+        if self.name is not None and not isinstance(self.name, str):
+            raise LoopSpecError(f"name must be a string, got "
+                                f"{type(self.name).__name__}")
+
+    # -- derived facts ---------------------------------------------------
+    @property
+    def label(self) -> str:
+        """The controller's name (a block's name for a block)."""
+        c = self.controller
+        return c if isinstance(c, str) else c.name
+
+    @property
+    def observer_method(self) -> str | None:
+        """The observer by name (``None`` for a block of one's own)."""
+        o = self.observer
+        if o is None:
+            return "continuous" if self.sample_time is None else "implicit"
+        return o if isinstance(o, str) else None
+
+    @property
+    def sampled(self) -> bool:
+        """Whether controller and observer are discrete."""
+        return self.sample_time is not None
+
+    def parts(self) -> tuple:
+        """What the loop has beyond the plant and a named controller, by
+        name: the engines' unit of support (see :meth:`refuse`)."""
+        out = []
+        if not isinstance(self.controller, str):
+            out.append(f"controller block {self.controller.name!r}")
+        if self.observer is not None and not isinstance(self.observer, str):
+            out.append(f"observer block {self.observer.name!r}")
+        if self.sampled:
+            out.append("sampling")
+            if self.delay:
+                out.append("computation delay")
+            out.append(f"observer {self.observer_method!r}"
+                       if self.observer_method else "observer block")
+        for attr in ("actuators", "sensors", "sensor_lag"):
+            if getattr(self, attr) is not None:
+                out.append(attr)
+        return tuple(dict.fromkeys(out))
+
+    def refuse(self, engine: str, supported) -> None:
+        """Raise :class:`UnsupportedBlockError` naming every part of this
+        spec that ``engine`` does not run (``supported``: a predicate on a
+        part's name, or a collection of names)."""
+        ok = supported if callable(supported) else (
+            lambda p, s=frozenset(supported): p in s)
+        missing = [p for p in self.parts() if not ok(p)]
+        if missing:
+            raise UnsupportedBlockError(
+                f"the {engine} cannot run {', '.join(missing)} of this "
+                f"loop; it runs: {_describe(supported)}")
+
+    def replace(self, **changes) -> LoopSpec:
+        """A copy with some settings changed (validated again)."""
+        return replace(self, **changes)
+
+
+def _choice(kind, value, valid):
+    try:
+        return check_choice(kind, value, valid)
+    except ValueError as exc:
+        raise LoopSpecError(str(exc)) from None
+
+
+def _describe(supported) -> str:
+    if callable(supported):
+        return getattr(supported, "description", "see its documentation")
+    return ", ".join(sorted(supported)) or "no optional block"
+
+
+#: The keyword arguments that :func:`as_spec` turns into a spec (the names
+#: of LoopSpec's fields).
+SPEC_KEYWORDS = tuple(f.name for f in fields(LoopSpec))
+
+
+def as_spec(spec: LoopSpec | None = None, **keywords) -> LoopSpec:
+    """The loop specification of a call: ``spec`` itself, or one built
+    from the keyword shorthand (``controller=``, ``actuators=`` ...).
+
+    Keywords whose value is None (or the field's default) are ignored with
+    a spec given; any other is an error, so that a setting is never lost.
+
+    Raises
+    ------
+    LoopSpecError
+        A spec that is not a LoopSpec, an unknown keyword, or a keyword
+        given together with a spec.
+    """
+    unknown = set(keywords) - set(SPEC_KEYWORDS)
+    if unknown:
+        raise LoopSpecError(f"unknown loop setting(s) {sorted(unknown)}; "
+                            f"valid: {', '.join(SPEC_KEYWORDS)}")
+    if spec is None:
+        return LoopSpec(**{k: v for k, v in keywords.items()
+                           if v is not None})
+    if not isinstance(spec, LoopSpec):
+        raise LoopSpecError(f"spec must be an ahvctl.LoopSpec, got "
+                            f"{type(spec).__name__}")
+    defaults = {f.name: f.default for f in fields(LoopSpec)}
+    given = [k for k, v in keywords.items()
+             if v is not None and not _same(v, defaults[k])]
+    if given:
+        raise LoopSpecError(f"give {', '.join(sorted(given))} in the "
+                            "LoopSpec, not beside it")
+    return spec
+
+
+def _same(a, b) -> bool:
+    try:
+        return bool(a == b) if not isinstance(a, np.ndarray) else False
+    except Exception:           # noqa: BLE001 - not comparable: different
+        return False
+
+
+def spec_from(controller=None, spec: LoopSpec | None = None,
+              **settings) -> LoopSpec:
+    """The spec of a call ``f(controller, spec=..., **settings)``: the
+    controller may itself be a LoopSpec; a spec and a controller or other
+    settings beside it are refused (:func:`as_spec`)."""
+    if isinstance(controller, LoopSpec):
+        if spec is not None:
+            raise LoopSpecError("give the LoopSpec once (as the first "
+                                "argument or as spec=)")
+        spec, controller = controller, None
+    if spec is not None:
+        if controller not in (None, "ndobc"):
+            raise LoopSpecError("give the controller in the LoopSpec, not "
+                                "beside it")
+        return as_spec(spec, **settings)
+    return as_spec(None, controller=controller or "ndobc", **settings)
