@@ -124,6 +124,10 @@ def _add_loop_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--noise-seed", type=_nonnegative_int, default=None,
                    metavar="N", help="add sensor noise (ahvctl.SensorNoise "
                    "defaults) from this seed (default: no noise)")
+    p.add_argument("--sensor-lag", type=_positive_float, default=None,
+                   metavar="TAU", help="a first-order lag of time constant "
+                   "TAU [s] on every measured state (ahvctl.SensorLag; "
+                   "default: none)")
 
 
 def _add_sampling_options(p: argparse.ArgumentParser) -> None:
@@ -158,12 +162,17 @@ def _sampling_options(args, t_final: float | None = None) -> dict:
 
 
 def _loop_options(args) -> dict:
-    """``actuators=``, ``sensors=`` for simulate() from the CLI options."""
+    """``actuators=``, ``sensors=`` (and ``sensor_lag=`` if given) for
+    simulate() and the studies, from the CLI options."""
     from .blocks.actuators import ActuatorLimits, SensorNoise
-    return {"actuators": ActuatorLimits() if args.actuators == "limited"
-            else None,
-            "sensors": None if args.noise_seed is None
-            else SensorNoise(seed=args.noise_seed)}
+    from .blocks.sensor_lag import SensorLag
+    out = {"actuators": ActuatorLimits() if args.actuators == "limited"
+           else None,
+           "sensors": None if args.noise_seed is None
+           else SensorNoise(seed=args.noise_seed)}
+    if getattr(args, "sensor_lag", None) is not None:
+        out["sensor_lag"] = SensorLag(args.sensor_lag)
+    return out
 
 
 def _add_flight_condition(p: argparse.ArgumentParser) -> None:
@@ -259,6 +268,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--actuators", choices=["ideal", "limited"],
                    default="ideal",
                    help="include the elevator actuator's dynamics")
+    p.add_argument("--sensor-lag", type=_positive_float, default=None,
+                   metavar="TAU", help="a first-order lag of time constant "
+                   "TAU [s] on every measured state (default: none)")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png",
@@ -428,6 +440,8 @@ def _cmd_margins(args) -> int:
         margins_table,
     )
     from .blocks.actuators import ActuatorLimits
+    from .blocks.sensor_lag import SensorLag
+    from .sim.spec import LoopSpec
 
     ctrls = [c.strip() for c in args.controller.split(",") if c.strip()]
     bad = [c for c in ctrls if c not in LINEAR_CONTROLLERS]
@@ -435,8 +449,11 @@ def _cmd_margins(args) -> int:
         raise ValueError(f"unknown controller(s) {bad}; valid: "
                          f"{', '.join(LINEAR_CONTROLLERS)} (the paper's "
                          "finite-time NDO has no linearisation)")
-    act = ActuatorLimits() if args.actuators == "limited" else None
-    table = margins_table(ctrls, act)
+    spec = LoopSpec(
+        actuators=ActuatorLimits() if args.actuators == "limited" else None,
+        sensor_lag=None if args.sensor_lag is None
+        else SensorLag(args.sensor_lag))
+    table = margins_table(ctrls, spec=spec)
     if args.json:
         print(json.dumps(table, indent=2, default=float))
     else:
@@ -461,7 +478,7 @@ def _cmd_margins(args) -> int:
                       f"{m['delay_margin_s']:6.3g} "
                       f"{m['disk_margin_alpha']:6.3g}")
     if args.plot:
-        margins_figure(ctrls, args.plot, act)
+        margins_figure(ctrls, args.plot, spec=spec)
     return 0
 
 
@@ -550,7 +567,9 @@ def _cmd_sweep(args) -> int:
                   "scenario": args.scenario,
                   "controllers": list(args.controllers),
                   "t_final": args.t_final, "dt": args.dt,
-                  "actuators": args.actuators, "noise_seed": args.noise_seed}
+                  "actuators": args.actuators, "noise_seed": args.noise_seed,
+                  **({"sensor_lag": args.sensor_lag} if args.sensor_lag
+                     else {})}
         if sampling:
             config["sampling"] = sampling
         t0 = time.perf_counter()

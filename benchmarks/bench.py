@@ -297,15 +297,17 @@ def batch_numbers(runs, repeat):
 def montecarlo_rate(n=40):
     """Runs per second of ``ahvctl montecarlo``'s tasks (100 s, commands
     only, the first n samples of seed 0) in this process: one core."""
+    from ahvctl import LoopSpec
     from ahvctl.studies.montecarlo import _task, sample_perturbations
 
     P = sample_perturbations(n, seed=0)
     total = 0.0
     for c in ("ndobc", "baseline", "naive"):
-        _task(([0], P[:1], c, "nominal", 100.0, 0.01, None, None))  # set-up
+        spec = LoopSpec(controller=c)
+        _task(([0], P[:1], c, "nominal", 100.0, 0.01, spec))  # set-up
         t0 = time.perf_counter()
         for i in range(n):
-            _task(([i], P[i:i + 1], c, "nominal", 100.0, 0.01, None, None))
+            _task(([i], P[i:i + 1], c, "nominal", 100.0, 0.01, spec))
         dt = (time.perf_counter() - t0) / n
         total += dt
         print(f"montecarlo task, {c:8s}: {dt * 1e3:6.1f} ms per 100 s run")

@@ -30,6 +30,8 @@ from dataclasses import asdict, dataclass
 import control as ct
 import numpy as np
 
+from ..errors import LoopSpecError
+from ..sim.spec import LoopSpec
 from ..constants import (
     COMMAND_NAMES,
     INPUT_NAMES,
@@ -92,7 +94,42 @@ class _Pieces:
     Dk: np.ndarray          # [x (7), u (2)] -> u_c (2)
 
 
-def _pieces(controller: str, actuators=None) -> _Pieces:
+#: What the linear margins run beyond the plant and the named design.
+LINEAR_PARTS = frozenset({"actuators", "sensor_lag"})
+
+
+def _hardware(actuators, spec):
+    """(actuators, sensor lag) of the margins' loop: ``spec``'s, or the
+    given actuators; a spec's other parts are refused by name."""
+    if spec is None:
+        return actuators, None
+    if actuators is not None:
+        raise LoopSpecError("give the actuators in the LoopSpec, not "
+                            "beside it")
+    if not isinstance(spec, LoopSpec):
+        raise LoopSpecError(f"spec must be an ahvctl.LoopSpec, got "
+                            f"{type(spec).__name__}")
+    spec.refuse("linear margins", LINEAR_PARTS)
+    return spec.actuators, spec.sensor_lag
+
+
+def _with_lag(Ap, Bp, Cp, lag):
+    """The plant side followed by the sensor lag (ahvctl.blocks.sensor_lag):
+    lag states s_j' = (x_j - s_j) / tau_j appended; the controller then
+    reads s_j for a lagged state, x_j for the others."""
+    tau = lag.tau_vector
+    J = [j for j in range(7) if tau[j] > 0]
+    n, m = Ap.shape[0], len(J)
+    E = np.eye(7)[J]                       # x -> x_J
+    inv = np.diag([1.0 / tau[j] for j in J])
+    A = np.block([[Ap, np.zeros((n, m))], [inv @ E @ Cp, -inv]])
+    B = np.vstack([Bp, np.zeros((m, Bp.shape[1]))])
+    keep = np.diag([0.0 if tau[j] > 0 else 1.0 for j in range(7)])
+    C = np.hstack([keep @ Cp, E.T])
+    return A, B, C
+
+
+def _pieces(controller: str, actuators=None, sensor_lag=None) -> _Pieces:
     from ..blocks.actuators import elevator_system
     from ..blocks.controllers import controller_system
     from ..blocks.plant import plant_system
@@ -113,6 +150,8 @@ def _pieces(controller: str, actuators=None) -> _Pieces:
     else:
         Ap, Bp = A, B
     Cp = np.eye(Ap.shape[0])[:7]
+    if sensor_lag is not None:
+        Ap, Bp, Cp = _with_lag(Ap, Bp, Cp, sensor_lag)
     yr = [tp.x[0], tp.x[2]]
     if controller == "baseline":
         K = linearize_scaled(controller_system("none"), [],
@@ -137,14 +176,19 @@ def _pieces(controller: str, actuators=None) -> _Pieces:
     return _Pieces(Ap, Bp, Cp, K.A, K.B[:, :9], K.C, K.D[:, :9])
 
 
-def broken_loop(point: str, controller: str = "baseline", actuators=None
-                ) -> ct.StateSpace:
+def broken_loop(point: str, controller: str = "baseline", actuators=None,
+                *, spec=None) -> ct.StateSpace:
     """L(s) of the loop broken at ``point`` (see :data:`BREAK_POINTS`),
-    every other loop closed; negative-feedback convention (1 + L)."""
+    every other loop closed; negative-feedback convention (1 + L).
+
+    ``spec`` (a :class:`~ahvctl.sim.spec.LoopSpec`): the loop's actuators
+    and sensor lag (instead of ``actuators``); other parts of a spec are
+    refused by name (the linear margins are of the continuous loop with
+    the baseline law or the LDO design ``controller`` names)."""
     if point not in BREAK_POINTS + ("inputs",):
         raise ValueError(f"unknown break point {point!r}; valid: "
                          f"{', '.join(BREAK_POINTS)}, inputs (both)")
-    p = _pieces(controller, actuators)
+    p = _pieces(controller, *_hardware(actuators, spec))
     n_p, n_k = p.Ap.shape[0], p.Ak.shape[0]
     kind, name = (point.split(" ", 1) if " " in point else (point, ""))
     Su = np.eye(2)
@@ -284,7 +328,7 @@ def stable_gain_range(L: ct.StateSpace, k_max: float = 1e4
 
 
 def loop_margins(point: str, controller: str = "baseline", actuators=None,
-                 omega=None) -> LoopMargins:
+                 omega=None, *, spec=None) -> LoopMargins:
     """Margins of the loop broken at ``point`` (see the module docstring).
 
     Raises
@@ -293,7 +337,7 @@ def loop_margins(point: str, controller: str = "baseline", actuators=None,
         Unknown break point or controller; an unstable nominal loop; gain
         margins of ``stability_margins`` that contradict the eigenvalues.
     """
-    L = broken_loop(point, controller, actuators)
+    L = broken_loop(point, controller, actuators, spec=spec)
     omega = np.logspace(-4, 3, 4000) if omega is None else omega
     gm, pm, _, wpc, wgc, _ = ct.stability_margins(L, returnall=True)
     k_lo, k_hi = stable_gain_range(L)
@@ -344,14 +388,14 @@ LINEAR_CONTROLLERS = ("baseline", "ndobc-ldo")
 
 
 def simultaneous_disk_margin(controller: str = "baseline", actuators=None,
-                             omega=None) -> dict:
+                             omega=None, *, spec=None) -> dict:
     """Disk margin for simultaneous, independent perturbations of both
     plant inputs (skew 0).
 
     With slycot, python-control's ``disk_margins`` (a structured singular
     value bound); always also the unstructured bound 1 / max_w
     sigma_max(S(jw) - I/2), which is conservative (never larger)."""
-    L = broken_loop("inputs", controller, actuators)
+    L = broken_loop("inputs", controller, actuators, spec=spec)
     omega = np.logspace(-4, 3, 3000) if omega is None else omega
     worst = 0.0
     for w in omega:
@@ -373,19 +417,21 @@ def simultaneous_disk_margin(controller: str = "baseline", actuators=None,
     return out
 
 
-def margins_table(controllers=LINEAR_CONTROLLERS, actuators=None) -> dict:
+def margins_table(controllers=LINEAR_CONTROLLERS, actuators=None, *,
+                  spec=None) -> dict:
     """``{controller: {break point: LoopMargins.as_dict(), 'inputs
     (simultaneous)': {...}}}``."""
     out = {}
     for c in controllers:
-        out[c] = {p: loop_margins(p, c, actuators).as_dict()
+        out[c] = {p: loop_margins(p, c, actuators, spec=spec).as_dict()
                   for p in BREAK_POINTS}
         out[c]["inputs (simultaneous)"] = simultaneous_disk_margin(
-            c, actuators)
+            c, actuators, spec=spec)
     return out
 
 
-def margins_figure(controllers, path, actuators=None, dpi: int = 100):
+def margins_figure(controllers, path, actuators=None, dpi: int = 100, *,
+                   spec=None):
     """Nichols charts of every broken loop, one panel per break point."""
     import matplotlib
     matplotlib.use("Agg")
@@ -396,7 +442,7 @@ def margins_figure(controllers, path, actuators=None, dpi: int = 100):
     for ax, point in zip(axes.flat, BREAK_POINTS):
         lo, hi = np.inf, -np.inf
         for c in controllers:
-            L = broken_loop(point, c, actuators)
+            L = broken_loop(point, c, actuators, spec=spec)
             resp = L(1j * omega)
             g = np.asarray(resp).reshape(-1)
             ph = np.degrees(np.unwrap(np.angle(g)))
@@ -425,38 +471,40 @@ def margins_figure(controllers, path, actuators=None, dpi: int = 100):
 # --------------------------------------------------------------------------
 # Margins of the nonlinear loop, by simulation
 # --------------------------------------------------------------------------
-def _perturbed_loop(controller: str, channel: int, gain: float = 1.0,
-                    delay: float = 0.0, observer_input: str = "actual"):
-    """The Fig. 1 loop with a gain (and a Pade delay) on the deviation of
-    plant input ``channel`` from trim; the NDO reads the plant's actual
-    inputs (then a gain or delay at the input is no disturbance to it, and
-    NDOBC's margins are the baseline's) or the controller's commands."""
-    from ..blocks.controllers import controller_system
-    from ..blocks.observer import observer_system
-    from ..blocks.plant import plant_system
-    from ..blocks.trim import trim
-    from ..sim.loop import CONTROLLERS, LOOP_INPUTS
-    from ..sim.loop import renamed as _renamed
-    from ..tools.interconnect import declare_feedthrough, scheduled
+#: What the simulated margins run beyond the plant and a named controller.
+SIMULATED_PARTS = frozenset({"actuators", "sensors", "sensor_lag"})
 
+
+def _perturbed_loop(spec, channel: int, gain: float = 1.0,
+                    delay: float = 0.0):
+    """The loop of ``spec`` (the one builder's blocks) with a gain (and a
+    Pade delay) on the deviation of command ``channel`` from trim, between
+    the controller and what it drives (the plant, or the actuators).  The
+    NDO reads what the plant (or actuator) receives, after the gain
+    (``observer_input='actual'``: a gain or delay there is then no
+    disturbance to it, and NDOBC's margins are the baseline's), or the
+    controller's commands (``'command'``)."""
+    from ..blocks.actuators import COMMANDED
+    from ..blocks.trim import trim
+    from ..sim.loop import LOOP_INPUTS, loop_blocks, renamed
+    from ..tools.declarations import declare_feedthrough
+    from ..tools.interconnect import scheduled
+
+    spec.refuse("simulated margins", SIMULATED_PARTS)
     u0 = trim().u
-    comp = CONTROLLERS[controller]
-    ctrl = _renamed(controller_system(comp),
-                    outputs=dict(zip(INPUT_NAMES, ("delta_e_cmd",
-                                                   "beta_c_cmd"))))
-    blocks = [plant_system()]
-    if comp != "none":
-        ndo = observer_system()
-        if observer_input == "command":
-            ndo = _renamed(ndo, inputs=dict(zip(INPUT_NAMES, (
-                "delta_e_cmd", "beta_c_cmd"))))
-        blocks.append(ndo)
-    blocks.append(ctrl)
+    parts = loop_blocks(spec)
+    down = COMMANDED if spec.actuators else INPUT_NAMES
+    uc = ("u_c_delta_e", "u_c_beta_c")       # the controller's commands
+    blocks = []
+    for b in parts.continuous:
+        if b.name == "controller":
+            b = renamed(b, outputs=dict(zip(down, uc)))
+        elif b.name == "ndo" and spec.observer_input == "command":
+            b = renamed(b, inputs=dict(zip(down, uc)))
+        blocks.append(b)
     other = 1 - channel
-    names = ("delta_e", "beta_c")
-    cmd = ("delta_e_cmd", "beta_c_cmd")
-    passthru = ct.nlsys(None, lambda t, x, u, p: u, inputs=[cmd[other]],
-                        outputs=[names[other]], name="pass")
+    passthru = ct.nlsys(None, lambda t, x, u, p: u, inputs=[uc[other]],
+                        outputs=[down[other]], name="pass")
     blocks.append(declare_feedthrough(passthru, True))
     if delay > 0:
         num, den = ct.pade(delay, 6)
@@ -466,25 +514,33 @@ def _perturbed_loop(controller: str, channel: int, gain: float = 1.0,
         blocks += [pd,
                    declare_feedthrough(ct.nlsys(
                        None, lambda t, x, u, p: u - u0[channel],
-                       inputs=[cmd[channel]], outputs=["dev"], name="dev"),
+                       inputs=[uc[channel]], outputs=["dev"], name="dev"),
                        True),
                    declare_feedthrough(ct.nlsys(
                        None, lambda t, x, u, p: u + u0[channel],
-                       inputs=["dev_out"], outputs=[names[channel]],
+                       inputs=["dev_out"], outputs=[down[channel]],
                        name="undev"), True)]
     else:
         blocks.append(declare_feedthrough(ct.nlsys(
             None, lambda t, x, u, p: u0[channel] + gain * (u - u0[channel]),
-            inputs=[cmd[channel]], outputs=[names[channel]], name="gain"),
+            inputs=[uc[channel]], outputs=[down[channel]], name="gain"),
             True))
     loop = ct.interconnect(blocks, inputs=list(LOOP_INPUTS),
                            outputs=list(STATE_NAMES + INPUT_NAMES),
-                           name=f"ahv_{controller}_margin")
-    return scheduled(loop)
+                           name=f"ahv_{spec.label}_margin")
+    loop = scheduled(loop)
+    loop.spec = spec
+    return loop
 
 
-def _converges(controller, channel, gain=1.0, delay=0.0, t_final=200.0,
-               observer_input="actual"):
+def _margin_spec(controller, observer_input, spec):
+    """The loop of a simulated margin: ``spec`` or the named controller."""
+    if spec is None:
+        return LoopSpec(controller=controller, observer_input=observer_input)
+    return spec
+
+
+def _converges(spec, channel, gain=1.0, delay=0.0, t_final=200.0):
     """A small command step (V +1 ft/s, h +10 ft) from trim: does the
     loop's response die out?  No failure, and no signal's motion grows:
     the peak-to-peak range of V, h, alpha, q, beta, delta_e and beta_c over
@@ -493,6 +549,8 @@ def _converges(controller, channel, gain=1.0, delay=0.0, t_final=200.0,
     the gain changed the inversion, passes; a growing mode fails, also one
     hidden from V and h, like the engine's).  Near the margin the slowest
     modes (periods up to ~80 s) make the boundary uncertain by a few %."""
+    if isinstance(spec, str):
+        spec = LoopSpec(controller=spec)
     import warnings
 
     from ..blocks.trim import trim
@@ -504,8 +562,7 @@ def _converges(controller, channel, gain=1.0, delay=0.0, t_final=200.0,
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            r = simulate(loop=_perturbed_loop(controller, channel, gain,
-                                              delay, observer_input),
+            r = simulate(loop=_perturbed_loop(spec, channel, gain, delay),
                          t_final=t_final, command=cmd)
     except (SimulationError, SingularDecouplingError):
         return False
@@ -535,17 +592,19 @@ def _bisect(ok, good, bad, iters):
 
 def simulated_gain_margin(controller: str, channel: int, *, side="high",
                           k_far: float | None = None, iters: int = 12,
-                          observer_input: str = "actual"
+                          observer_input: str = "actual", spec=None
                           ) -> tuple[float, float]:
     """The gain on the deviation of plant input ``channel`` (0: delta_e,
     1: beta_c) at which the nonlinear loop stops converging, by bisection:
     (last converging, first failing) gain, above 1 (``side='high'``) or
-    below (``'low'``)."""
+    below (``'low'``).  ``spec``: the loop (a
+    :class:`~ahvctl.sim.spec.LoopSpec`, with actuators, sensors or a
+    sensor lag) instead of ``controller`` and ``observer_input``."""
     far = k_far if k_far is not None else (20.0 if side == "high" else 0.01)
+    loop_spec = _margin_spec(controller, observer_input, spec)
 
     def ok(k):
-        return _converges(controller, channel, k,
-                          observer_input=observer_input)
+        return _converges(loop_spec, channel, k)
     if ok(far):
         return far, math.inf if side == "high" else 0.0
     return _bisect(ok, 1.0, far, iters)
@@ -553,13 +612,15 @@ def simulated_gain_margin(controller: str, channel: int, *, side="high",
 
 def simulated_delay_margin(controller: str, channel: int, *,
                            far: float = 2.0, iters: int = 10,
-                           observer_input: str = "actual"
+                           observer_input: str = "actual", spec=None
                            ) -> tuple[float, float]:
     """The input delay (6th-order Pade) at which the nonlinear loop stops
-    converging: (last converging, first failing) delay [s]."""
+    converging: (last converging, first failing) delay [s].  ``spec``: as
+    :func:`simulated_gain_margin`."""
+    loop_spec = _margin_spec(controller, observer_input, spec)
+
     def ok(d):
-        return _converges(controller, channel, 1.0, d,
-                          observer_input=observer_input)
+        return _converges(loop_spec, channel, 1.0, d)
     if ok(far):
         return far, math.inf
     return _bisect(ok, 0.0, far, iters)

@@ -32,6 +32,7 @@ from ..constants import DEFAULT_DT, PAPER_PERTURBATION_BOUND, PERTURBATION_NAMES
 from ..errors import check_choice
 from ..sim.metrics import METRIC_FIELDS
 from ..tools.runner import RowFile, run_tasks
+from .records import metric_signals, record, study_spec, warm_batch
 
 __all__ = ["DISTRIBUTIONS", "sample_perturbations", "wilson_interval",
            "run_montecarlo", "summarize", "montecarlo_figures", "CSV_FIELDS"]
@@ -97,28 +98,27 @@ def wilson_interval(k: int, n: int, z: float = 1.959963984540054
 
 def _task(task):
     """Run one block of samples with one controller: its CSV rows (the
-    records of :func:`ahvctl.studies.sweep._record`, from views of the batch
-    engine's runs: no TimeResponseData per run)."""
+    records of :func:`ahvctl.studies.records.record`, from views of the
+    batch engine's runs: no TimeResponseData per run)."""
     from ..sim.batch import simulate_batch
     from ..sim.scenarios import get_scenario
-    from .sweep import _metric_signals, _record
 
-    indices, P, controller, scenario, t_final, dt, actuators, sensors = task
+    indices, P, controller, scenario, t_final, dt, spec = task
     sc = get_scenario(scenario)
-    b = simulate_batch(sc, controller, P, t_final=t_final, dt=dt,
-                       actuators=actuators, sensors=sensors)
+    b = simulate_batch(sc, spec=spec, perturbations=P, t_final=t_final,
+                       dt=dt)
     # the signals run_metrics reads (an ok run's are all finite: the batch
     # engine checks every state and input)
-    names = _metric_signals(actuators)
+    names = metric_signals(spec.actuators)
     rows = []
     for i, index in enumerate(indices):
         if b.status[i] == "ok":
-            record, _ = _record(index, P[i], controller, sc,
-                                b.view(i, names), actuators=actuators)
+            rec, _ = record(index, P[i], controller, sc, b.view(i, names),
+                            actuators=spec.actuators)
         else:
-            record, _ = _record(index, P[i], controller, sc, failure=(
+            rec, _ = record(index, P[i], controller, sc, failure=(
                 str(b.status[i]), float(b.t_fail[i]), b.messages[i]))
-        row = dict(record)
+        row = dict(rec)
         row["status"] = row.pop("outcome")
         row["max_err_V"] = row["max_error_last20_V"]
         row["max_err_h"] = row["max_error_last20_h"]
@@ -127,7 +127,7 @@ def _task(task):
 
 
 def _config(samples, distribution, bound, seed, scenario, controllers,
-            t_final, dt, actuators, sensors) -> dict:
+            t_final, dt, actuators, sensors, sensor_lag=None) -> dict:
     from dataclasses import asdict
     return {"command": "montecarlo", "samples": int(samples),
             "distribution": distribution, "bound": float(bound),
@@ -137,7 +137,11 @@ def _config(samples, distribution, bound, seed, scenario, controllers,
             "actuators": None if actuators is None else asdict(actuators),
             "sensors": None if sensors is None else
             {**asdict(sensors), "std": dict(sensors.std),
-             "bias": dict(sensors.bias)}}
+             "bias": dict(sensors.bias)},
+            **({"sensor_lag": dict(zip(sensor_lag.states,
+                                       sensor_lag.tau_vector[
+                                           sensor_lag.tau_vector > 0]))}
+               if sensor_lag is not None else {})}
 
 
 def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
@@ -147,12 +151,17 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
                    t_final: float = 100.0, dt: float = DEFAULT_DT,
                    jobs: int | None = None, scheduler: str | None = None,
                    resume: bool = False, actuators=None, sensors=None,
+                   sensor_lag=None, spec=None,
                    progress: bool = True) -> list[dict]:
     """Run (or continue) a Monte Carlo study into ``out_dir``.
 
     Writes ``montecarlo.csv`` (streamed, then sorted by sample and
     controller), ``montecarlo.csv.config.json``, ``summary.json`` and the
-    figures.  Returns the rows.
+    figures.  Returns the rows.  The loop of every run: ``spec``
+    (:class:`~ahvctl.sim.spec.LoopSpec`, its controller replaced by each of
+    ``controllers``) or the settings ``actuators``, ``sensors``,
+    ``sensor_lag``; it runs on the batch engine, which refuses what it
+    cannot run by name.
 
     Raises
     ------
@@ -164,11 +173,14 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
     ahvctl.tools.runner.StudyInterrupted
         Stopped by SIGINT/SIGTERM (every finished row is on disk).
     """
-    from ..sim.loop import CONTROLLERS
-    from ..sim.scenarios import get_scenario
+    from ..sim.batch import SUPPORTED_PARTS
     from ..sim.prepare import time_grid
-    from .sweep import _warm_batch
+    from ..sim.scenarios import get_scenario
+    from ..sim.spec import CONTROLLERS
 
+    base = study_spec(spec, actuators=actuators, sensors=sensors,
+                      sensor_lag=sensor_lag)
+    base.refuse("batch engine", SUPPORTED_PARTS)
     P = sample_perturbations(samples, distribution, bound, seed)
     bad = [c for c in controllers if c not in CONTROLLERS]
     if bad or not controllers:
@@ -179,7 +191,8 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
     out = Path(out_dir)
     rowfile = RowFile(out / "montecarlo.csv", CSV_FIELDS,
                       _config(samples, distribution, bound, seed, scenario,
-                              controllers, t_final, dt, actuators, sensors),
+                              controllers, t_final, dt, base.actuators,
+                              base.sensors, base.sensor_lag),
                       resume=resume)
     done = rowfile.done(lambda r: (int(r["sample"]), r["controller"]))
     tasks = []
@@ -187,8 +200,8 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
         todo = [i for i in range(len(P)) if (i, c) not in done]
         for start in range(0, len(todo), BLOCK):
             idx = todo[start:start + BLOCK]
-            tasks.append((idx, P[idx], c, scenario, t_final, dt, actuators,
-                          sensors))
+            tasks.append((idx, P[idx], c, scenario, t_final, dt,
+                          base.replace(controller=c)))
     total = len(P) * len(controllers)
     bar = None
     if progress:
@@ -216,7 +229,7 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
 
     try:
         run_tasks(_task, tasks, on_result, jobs=jobs, scheduler=scheduler,
-                  initializer=lambda: _warm_batch(controllers),
+                  initializer=lambda: warm_batch(controllers),
                   on_lost=on_lost)
     finally:
         if bar is not None:

@@ -42,11 +42,16 @@ from ..errors import (
     EnvelopeError,
     SimulationError,
     SingularDecouplingError,
+    UnsupportedBlockError,
     check_choice,
 )
-from ..sim.metrics import METRIC_FIELDS, run_metrics
+from ..sim.metrics import METRIC_FIELDS
 from ..sim.scenarios import get_scenario, run_scenario, warm_up
 from ..tools.solvers import DEFAULT_DT
+from .records import (
+    TRACE_STRIDE, metric_signals, record, study_spec,
+    warm_batch,
+)
 
 __all__ = ["box_corners", "box_samples", "SweepResult", "run_sweep",
            "run_sweep_study", "load_sweep",
@@ -56,7 +61,6 @@ __all__ = ["box_corners", "box_samples", "SweepResult", "run_sweep",
 OUTCOMES = ("ok", "envelope", "singular", "diverged", "non-finite",
             "worker_lost")
 #: Every this many samples of a run are kept for the envelope figure.
-TRACE_STRIDE = 10
 
 
 def box_corners(bound: float = PAPER_PERTURBATION_BOUND) -> np.ndarray:
@@ -135,86 +139,42 @@ ENGINES = ("batch", "interconnect")
 BATCH_BLOCK = 1
 
 
-def _metric_names():
-    return [f for f in METRIC_FIELDS if f not in ("scenario", "controller")]
-
-
-#: Outputs ahvctl.sim.metrics.run_metrics reads (and delta_e_rate with
-#: actuators): all that _record needs of a run.
-_METRIC_SIGNALS = ("V", "h", "delta_e", "beta_c", "beta_c_cmd")
-
-
-def _metric_signals(actuators) -> tuple:
-    return _METRIC_SIGNALS + (("delta_e_rate",) if actuators is not None
-                              else ())
-
-
-def _record(index, deltas, controller, sc, resp=None, failure=None,
-            actuators=None):
-    """One sweep row from a finished run or a failure ``(outcome, t,
-    message)``, and the error trace of a finished run."""
-    pert = dict(zip(PERTURBATION_NAMES, map(float, deltas)))
-    record = {"sample": index, **pert, "controller": controller,
-              "outcome": "ok", "t_fail": math.nan, "message": ""}
-    if failure is None and resp is not None:
-        y = np.asarray(resp.outputs)
-        if not np.all(np.isfinite(y)):
-            k = int(np.argwhere(~np.isfinite(y))[0][1])
-            failure = ("non-finite", float(resp.time[k]), "non-finite signal")
-    if failure is not None:
-        outcome, t, message = failure
-        record.update(outcome=outcome, t_fail=t,
-                      message=message.splitlines()[0][:200])
-        record.update({f: math.nan for f in _metric_names()})
-        return record, None
-    m = run_metrics(resp, sc.command, scenario=sc.name,
-                    controller=controller, actuators=actuators)
-    record.update({f: getattr(m, f) for f in _metric_names()})
-    trace = (np.asarray(resp.outputs["V"])[::TRACE_STRIDE] - sc.command[0],
-             np.asarray(resp.outputs["h"])[::TRACE_STRIDE] - sc.command[1])
-    return record, trace
-
-
 def _one_run(task):
     """Run one sample with one controller (simulate()); never raises for a
     failed run."""
-    (index, deltas, controller, scenario, t_final, dt, actuators, sensors,
-     sampling) = task
+    index, deltas, controller, scenario, t_final, dt, spec = task
     sc = get_scenario(scenario)
     pert = dict(zip(PERTURBATION_NAMES, map(float, deltas)))
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")     # outside-the-box warnings
-            resp = run_scenario(sc, controller, t_final=t_final, dt=dt,
-                                perturbations=pert, actuators=actuators,
-                                sensors=sensors, **(sampling or {}))
+            resp = run_scenario(sc, spec=spec, t_final=t_final, dt=dt,
+                                perturbations=pert)
     except (EnvelopeError, SingularDecouplingError, SimulationError) as exc:
         outcome = ("envelope" if isinstance(exc, EnvelopeError)
                    else "singular" if isinstance(exc, SingularDecouplingError)
                    else "diverged")
-        return [_record(index, deltas, controller, sc, failure=(
+        return [record(index, deltas, controller, sc, failure=(
             outcome, exc.t if exc.t is not None else math.nan, str(exc)))]
-    return [_record(index, deltas, controller, sc, resp,
-                    actuators=actuators)]
+    return [record(index, deltas, controller, sc, resp,
+                   actuators=spec.actuators)]
 
 
 def _batch_block(task):
     """Run a block of samples with one controller on the batch engine."""
     from ..sim.batch import simulate_batch
 
-    # (a ninth item, the sampled-data options, is always None here)
-    indices, P, controller, scenario, t_final, dt, actuators, sensors = task[:8]
+    indices, P, controller, scenario, t_final, dt, spec = task
     sc = get_scenario(scenario)
-    b = simulate_batch(sc, controller, P, t_final=t_final, dt=dt,
-                       actuators=actuators, sensors=sensors)
+    b = simulate_batch(sc, spec=spec, perturbations=P, t_final=t_final, dt=dt)
     out = []
-    names = _metric_signals(actuators)
+    names = metric_signals(spec.actuators)
     for i, index in enumerate(indices):
         if b.status[i] == "ok":         # a view: no TimeResponseData per run
-            out.append(_record(index, P[i], controller, sc,
-                               b.view(i, names), actuators=actuators))
+            out.append(record(index, P[i], controller, sc,
+                              b.view(i, names), actuators=spec.actuators))
         else:
-            out.append(_record(index, P[i], controller, sc, failure=(
+            out.append(record(index, P[i], controller, sc, failure=(
                 str(b.status[i]), float(b.t_fail[i]), b.messages[i])))
     return out
 
@@ -225,7 +185,8 @@ def run_sweep(deltas: np.ndarray, controllers: Sequence[str] = (
         jobs: int | None = None, scheduler: str | None = None,
         progress: Callable[[int, int, int], None] | None = None,
         actuators=None, sensors=None, engine: str = "batch",
-        sampling: dict | None = None) -> SweepResult:
+        sampling: dict | None = None, sensor_lag=None,
+        spec=None) -> SweepResult:
     """Run every sample of the box with every controller.
 
     Parameters
@@ -259,6 +220,11 @@ def run_sweep(deltas: np.ndarray, controllers: Sequence[str] = (
         ``sample_time=`` (and ``observer=``, ``delay=``) of
         :func:`ahvctl.simulate`: the sampled-data loop, which only the
         ``'interconnect'`` engine runs.
+    sensor_lag : SensorLag, optional
+        A first-order lag of the measurements in every run.
+    spec : LoopSpec, optional
+        The loop of every run, instead of the settings above (its
+        controller is replaced by each of ``controllers``).
 
     Returns
     -------
@@ -269,7 +235,9 @@ def run_sweep(deltas: np.ndarray, controllers: Sequence[str] = (
     from ..sim.prepare import time_grid
     from ..tools.runner import run_tasks
 
-    _check_engine(engine, sampling)
+    base = study_spec(spec, actuators=actuators, sensors=sensors,
+                      sensor_lag=sensor_lag, sampling=sampling)
+    _check_engine(engine, base)
     deltas = np.atleast_2d(np.asarray(deltas, dtype=float))
     if deltas.shape[1] != len(PERTURBATION_NAMES):
         raise ValueError(f"samples need {len(PERTURBATION_NAMES)} columns "
@@ -283,7 +251,7 @@ def run_sweep(deltas: np.ndarray, controllers: Sequence[str] = (
     n, nc = len(deltas), len(controllers)
     todo = {(i, c) for i in range(n) for c in controllers}
     tasks, keys = _sweep_tasks(deltas, todo, controllers, scenario, t_final,
-                               dt, actuators, sensors, engine, sampling)
+                               dt, base, engine)
     results: dict = {}
     failures = 0
 
@@ -314,19 +282,26 @@ def _warm_up(engine: str, controllers, dt: float) -> Callable:
     """What to load in this process before it forks the workers."""
     if engine == "interconnect":
         return lambda: warm_up(controllers, dt)
-    return lambda: _warm_batch(controllers)
+    return lambda: warm_batch(controllers)
 
 
-def _check_engine(engine: str, sampling: dict | None) -> None:
+def _check_engine(engine: str, spec) -> None:
+    """Refuse, before anything runs, a loop the engine cannot run."""
+    from ..sim.batch import SUPPORTED_PARTS
+
     check_choice("engine", engine, ENGINES)
-    if sampling and engine != "interconnect":
-        raise ValueError("the batch engine runs the continuous loop only; "
-                         "the sampled-data loop (sample_time) needs engine "
-                         "'interconnect' (--engine interconnect)")
+    if engine == "batch":
+        if spec.sampled:
+            raise UnsupportedBlockError(
+                "the batch engine runs the continuous loop only; the "
+                "sampled-data loop (sample_time) needs engine 'interconnect' "
+                "(--engine interconnect)")
+        spec.refuse("batch engine (use engine 'interconnect')",
+                    SUPPORTED_PARTS)
 
 
-def _sweep_tasks(deltas, todo, controllers, scenario, t_final, dt,
-                 actuators, sensors, engine, sampling=None):
+def _sweep_tasks(deltas, todo, controllers, scenario, t_final, dt, spec,
+                 engine):
     """Tasks (and the (sample, controller) keys of their rows) for the
     runs in ``todo``."""
     tasks, keys = [], []
@@ -335,12 +310,13 @@ def _sweep_tasks(deltas, todo, controllers, scenario, t_final, dt,
         step = 1 if engine == "interconnect" else BATCH_BLOCK
         for start in range(0, len(idx), step):
             block = idx[start:start + step]
+            spec_c = spec.replace(controller=c)
             if engine == "interconnect":
                 tasks.append((block[0], tuple(deltas[block[0]]), c, scenario,
-                              t_final, dt, actuators, sensors, sampling))
+                              t_final, dt, spec_c))
             else:
                 tasks.append((block, deltas[block], c, scenario, t_final, dt,
-                              actuators, sensors, None))
+                              spec_c))
             keys.append([(i, c) for i in block])
     return tasks, keys
 
@@ -352,7 +328,8 @@ def run_sweep_study(out_dir, deltas, controllers=("ndobc", "baseline",
                     scheduler: str | None = None, progress=None,
                     actuators=None, sensors=None, engine: str = "batch",
                     resume: bool = False, config: dict | None = None,
-                    sampling: dict | None = None) -> SweepResult:
+                    sampling: dict | None = None, sensor_lag=None,
+                    spec=None) -> SweepResult:
     """A sweep that writes as it goes: ``sweep.csv`` gets one flushed row
     per finished run (its error trace in ``traces/`` first), ``resume``
     runs only the missing ones, SIGINT/SIGTERM stop it cleanly
@@ -361,20 +338,26 @@ def run_sweep_study(out_dir, deltas, controllers=("ndobc", "baseline",
 
     ``config`` (the command's options) is recorded beside the CSV and must
     match on resume.  A worker that dies twice on a run records it as
-    ``worker_lost``.  ``sampling``: as :func:`run_sweep`.
+    ``worker_lost``.  ``sampling``, ``sensor_lag``, ``spec``: as
+    :func:`run_sweep`.
     """
     from pathlib import Path
 
     from ..tools.runner import RowFile, run_tasks
 
-    _check_engine(engine, sampling)
+    base = study_spec(spec, actuators=actuators, sensors=sensors,
+                      sensor_lag=sensor_lag, sampling=sampling)
+    _check_engine(engine, base)
     deltas = np.atleast_2d(np.asarray(deltas, dtype=float))
     out = Path(out_dir)
     import hashlib
     recorded = {"samples_sha256": hashlib.sha256(deltas.tobytes()).hexdigest(),
                 "scenario": scenario, "controllers": list(controllers),
                 "t_final": float(t_final), "dt": float(dt),
-                "actuators": repr(actuators), "sensors": repr(sensors),
+                "actuators": repr(base.actuators),
+                "sensors": repr(base.sensors),
+                **({"sensor_lag": repr(base.sensor_lag)}
+                   if base.sensor_lag else {}),
                 **({"sampling": sampling} if sampling else {}),
                 **(config or {})}
     rows = RowFile(out / "sweep.csv", CSV_FIELDS, recorded, resume=resume)
@@ -382,25 +365,25 @@ def run_sweep_study(out_dir, deltas, controllers=("ndobc", "baseline",
     done = rows.done(lambda r: (int(r["sample"]), r["controller"]))
     todo = {(i, c) for i in range(len(deltas)) for c in controllers} - done
     tasks, keys = _sweep_tasks(deltas, todo, controllers, scenario, t_final,
-                               dt, actuators, sensors, engine, sampling)
+                               dt, base, engine)
     work = _one_run if engine == "interconnect" else _batch_block
     total, failures = len(deltas) * len(controllers), 0
     finished = len(done)
 
     def on_result(k, out_records):
         nonlocal failures, finished
-        for record, trace in out_records:
+        for row, trace in out_records:
             if trace is not None:
-                _save_trace(out / "traces", record, trace)
-            rows.append(record)
-            failures += record["outcome"] != "ok"
+                _save_trace(out / "traces", row, trace)
+            rows.append(row)
+            failures += row["outcome"] != "ok"
             finished += 1
         if progress:
             progress(finished, total, failures)
 
     def on_lost(k):
         sc = get_scenario(scenario)
-        return [_record(i, deltas[i], c, sc, failure=(
+        return [record(i, deltas[i], c, sc, failure=(
             "worker_lost", math.nan, "the worker running this run died "
             "twice")) for i, c in keys[k]]
 
@@ -415,12 +398,17 @@ def run_sweep_study(out_dir, deltas, controllers=("ndobc", "baseline",
     return load_sweep(out, scenario)
 
 
-def _save_trace(folder, record, trace):
-    """Write a run's error trace atomically (before its row)."""
-    path = folder / f"{record['sample']}_{record['controller']}.npy"
+def _save_trace(folder, row, trace):
+    """Write a run's error trace atomically (before its row); the
+    temporary file is removed if writing fails."""
+    path = folder / f"{row['sample']}_{row['controller']}.npy"
     tmp = path.with_suffix(".tmp.npy")
-    np.save(tmp, np.vstack(trace))
-    os.replace(tmp, path)
+    try:
+        np.save(tmp, np.vstack(trace))
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def load_sweep(out_dir, scenario: str | None = None) -> SweepResult:
@@ -463,11 +451,7 @@ def load_sweep(out_dir, scenario: str | None = None) -> SweepResult:
                        scenario=scenario or config.get("scenario", "nominal"))
 
 
-def _warm_batch(controllers) -> None:
-    """Load the compiled batch kernel before forking workers."""
-    from ..sim.batch import simulate_batch
-    for c in sorted(set(controllers)):
-        simulate_batch("nominal", c, np.zeros((1, 7)), t_final=0.02)
+
 
 
 def text_progress(stream=None):
