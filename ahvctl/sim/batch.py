@@ -58,7 +58,9 @@ from . import fused
 from .loop import closed_loop, state_layout
 from .spec import CONTROLLERS, LoopSpec, spec_from
 from .scenarios import get_scenario
-from .prepare import initial_state, loop_inputs, plant_state_index, time_grid
+from .prepare import (
+    check_step, initial_state, loop_inputs, plant_state_index, time_grid,
+)
 
 __all__ = ["simulate_batch", "BatchResult", "RunView", "STATUSES"]
 
@@ -256,6 +258,7 @@ def simulate_batch(scenario, controller="ndobc", perturbations=None, *,
     if not np.all(np.isfinite(P)):
         raise ValueError("perturbations must be finite")
     tf = sc.t_final if t_final is None else t_final
+    check_step(spec, dt)
     key = repr((sc, spec, float(tf), float(dt), bool(resolve_switches)))
     run = _RUNS.get(key)
     if run is None:         # the same study's next samples reuse it

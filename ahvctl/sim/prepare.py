@@ -16,12 +16,14 @@ import numpy as np
 
 from ..blocks.observer import plant_state_of, remark3_initial_state
 from ..model.equations import thrust_switch
+from ..errors import LoopSpecError
 from ..tools.declarations import start_of
 from ..constants import INPUT_NAMES, STATE_NAMES, W_HAT
 from ..blocks.actuators import COMMANDED
 
 __all__ = ["time_grid", "sample_signal", "loop_inputs", "initial_state",
-           "plant_state_index", "rk4_switches", "output_order", "with_estimates",
+           "plant_state_index", "rk4_switches", "check_step",
+           "output_order", "with_estimates", "RK4_REAL_STABILITY",
            "HEAD_OUTPUTS", "JUMP_SHIFT", "JUMP_EPS"]
 
 #: With ``resolve_switches``: a disturbance jump at a breakpoint b is placed
@@ -149,6 +151,32 @@ def initial_state(loop, x_plant, u_trim=None) -> np.ndarray:
             X0[k:k + block.nstates] = start(x_plant, u_trim)
         k += block.nstates
     return X0
+
+
+#: RK4 is stable on s' = -s / tau for dt / tau below this (the real-axis
+#: end of its stability region).
+RK4_REAL_STABILITY = 2.785
+
+
+def check_step(spec, dt: float) -> None:
+    """Refuse a step with which RK4 cannot integrate a block of the spec:
+    a sensor lag faster than the step (the integration would diverge).
+
+    Raises
+    ------
+    LoopSpecError
+        Naming the lag's time constant and the largest step that works.
+    """
+    lag = getattr(spec, "sensor_lag", None)
+    if lag is None:
+        return
+    tau = min(lag._taus.values())
+    if dt > RK4_REAL_STABILITY * tau:
+        raise LoopSpecError(
+            f"the sensor lag's time constant {tau:g} s is too short for the "
+            f"RK4 step dt = {dt:g} s (RK4 is unstable on it for dt > "
+            f"{RK4_REAL_STABILITY:g} tau): use dt <= "
+            f"{RK4_REAL_STABILITY * tau:.3g} s, or a slower lag")
 
 
 def rk4_switches(state_labels, jumps=()) -> list:

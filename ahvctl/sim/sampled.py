@@ -72,6 +72,7 @@ from ..tools.interconnect import check_internals
 from ..tools.solvers import RK4
 from .loop import SAMPLED_DIAGRAM, SampledLoop, sampled_loop
 from .prepare import (
+    check_step,
     initial_state, output_order, rk4_switches, sample_signal, time_grid,
 )
 from .spec import LoopSpec, as_spec
@@ -173,6 +174,7 @@ def simulate_sampled(controller="ndobc", *, spec: LoopSpec | None = None,
     dt = float(min(Ts, DEFAULT_DT) if dt is None else dt)
     T = time_grid(t_final, dt)
     check_sample_time(Ts, dt, t_final)
+    check_step(spec, dt)
     if loop is None:
         loop = sampled_loop(spec, perturbations)
     for b in breakpoints:

@@ -24,6 +24,7 @@ from ..errors import EnvelopeError, LoopSpecError, SimulationError
 from ..tools.solvers import RK4
 from .loop import closed_loop
 from .prepare import (
+    check_step,
     rk4_switches,
     initial_state, loop_inputs, sample_signal, time_grid,
     with_estimates,
@@ -175,6 +176,7 @@ def simulate(controller="ndobc", *, spec: LoopSpec | None = None,
     elif perturbations is not None:
         raise LoopSpecError("give perturbations to closed_loop() when "
                             "passing a prebuilt loop")
+    check_step(spec, dt)
     nominal = trim()                # the paper's start (and actuators')
     if spec is not None and spec.actuators is not None:
         check_trim_within(spec.actuators, *nominal.u)
