@@ -12,12 +12,12 @@ import pytest
 
 from ahvctl.analysis.margins import (
     BREAK_POINTS,
-    _converges,
     delay_margin,
     loop_margins,
     margins_table,
     stable_gain_range,
 )
+from ahvctl.analysis.simulated_margins import converges as _converges
 from ahvctl.cli import main
 
 

@@ -190,9 +190,9 @@ def test_linear_margins_see_the_lag_in_series_at_an_output():
 
 
 def test_simulated_margins_build_the_lagged_loop():
-    from ahvctl.analysis.margins import _perturbed_loop
+    from ahvctl.analysis.simulated_margins import perturbed_loop
     spec = LoopSpec("baseline", sensor_lag=LAG)
-    loop = _perturbed_loop(spec, 1, 1.0)
+    loop = perturbed_loop(spec, 1, 1.0)
     assert "sensor_lag" in [b.name for b in loop.syslist]
     r = ahvctl.simulate(loop=loop, t_final=1.0)
     ref = run_scenario("nominal", "baseline", t_final=1.0, sensor_lag=LAG)

@@ -16,19 +16,17 @@ read, linted and run without numba.
 import numpy as np
 
 from ..blocks.kernels import (  # noqa: F401 - the generated module's names
-    N_LIE,
-    N_XC,
-    THRUST_SWITCH,
-    _jit,
-    _jit_inline,
-    _jit_noref,
-    control_law_to,
-    elevator_rate_k,
-    elevator_rhs_to,
-    ndo_rhs_to,
-    plant_rhs_to,
-    x_calls_to,
+    N_LIE, N_XC, THRUST_SWITCH, control_law_to, elevator_rate_k,
+    elevator_rhs_to, ndo_rhs_to, plant_rhs_to, x_calls_to,
 )
+
+
+def _jit(f):            # in the generated module: numba.njit and its forms
+    return f
+
+
+_jit_inline = _jit_noref = _jit
+
 
 # --- kernels ---
 # The fused loop of the batch engine (from ahvctl/sim/fused.py).

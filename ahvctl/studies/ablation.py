@@ -118,10 +118,10 @@ def predict(name: str, controller: str, gains=None) -> tuple[float, float]:
 def _task(task):
     from ..sim.batch import simulate_batch
 
-    name, controller, t_final, dt, start, window = task
+    name, controller, t_final, dt, start, window, spec = task
     sc = component_scenario(name, t_final, start)
-    b = simulate_batch(sc, controller, np.zeros((1, 7)), t_final=t_final,
-                       dt=dt)
+    b = simulate_batch(sc, spec=spec, perturbations=np.zeros((1, 7)),
+                       t_final=t_final, dt=dt)
     row = {"component": name, "controller": controller,
            "status": str(b.status[0]), "window_s": window}
     if b.status[0] == "ok":
@@ -138,8 +138,8 @@ def _task(task):
 def run_ablation(out_dir=None, controllers=("ndobc", "baseline"), *,
                  t_final: float = 150.0, dt: float = DEFAULT_DT,
                  jobs: int | None = None, start: float | None = None,
-                 window: float = 20.0, components=tuple(COMPONENTS)
-                 ) -> list[dict]:
+                 window: float = 20.0, components=tuple(COMPONENTS),
+                 spec=None) -> list[dict]:
     """Run every component alone with every controller; write
     ``ablation.csv`` and ``ablation.png`` into ``out_dir`` (if given).
 
@@ -156,15 +156,24 @@ def run_ablation(out_dir=None, controllers=("ndobc", "baseline"), *,
     window : float
         Length of the final window over which the errors are measured [s].
     components : sequence of str
+    spec : LoopSpec, optional
+        The loop of every run (its controller replaced by each of
+        ``controllers``; default the paper's).  The predictions stay those
+        of the paper's linearised loop.
 
     Returns
     -------
     list of dict
         One row per (component, controller): measured and predicted errors.
     """
-    from ..sim.loop import CONTROLLERS
+    from ..sim.batch import SUPPORTED_PARTS
     from ..sim.prepare import time_grid
+    from ..sim.spec import CONTROLLERS
     from ..tools.runner import run_tasks
+    from .records import study_spec
+
+    base = study_spec(spec)
+    base.refuse("batch engine", SUPPORTED_PARTS)
 
     bad = [c for c in controllers if c not in CONTROLLERS]
     if bad or not controllers:
@@ -185,8 +194,8 @@ def run_ablation(out_dir=None, controllers=("ndobc", "baseline"), *,
         raise ValueError(f"the components start at up to {last:g} s: the "
                          f"horizon t_final = {t_final:g} s must leave the "
                          f"{window:g} s window after that")
-    tasks = [(n, c, t_final, dt, start, window) for n in components
-             for c in controllers]
+    tasks = [(n, c, t_final, dt, start, window, base.replace(controller=c))
+             for n in components for c in controllers]
     rows: dict = {}
     run_tasks(_task, tasks, lambda k, row: rows.__setitem__(k, row),
               jobs=jobs)

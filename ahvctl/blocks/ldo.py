@@ -1,0 +1,56 @@
+"""A linear disturbance observer: the NDO's linear counterpart.
+
+# --------------------------------------------------------------------------
+# Block ``ldo``  (ct.NonlinearIOSystem, continuous time, 12 states)
+#
+#   states   w_hat1..6, xbar_hat_V ... xbar_hat_beta_dot
+#   inputs   V ... beta_dot (the state), delta_e, beta_c
+#   outputs  the states
+#   params   ldo_l1 [1/s], ldo_l2 [1/s^2]
+#
+#   xbar_hat' = fbar(x) + gbar(x) u + w_hat + l1 (xbar - xbar_hat)
+#   w_hat'    = l2 (xbar - xbar_hat)
+# --------------------------------------------------------------------------
+
+Channel by channel on xbar, with estimation-error poles at
+``s^2 + l1 s + l2``.  Unlike the paper's finite-time NDO it has a
+linearisation at trim, which the linear margins of the compensated design
+use (:mod:`ahvctl.analysis.margins`); ``examples/custom_observer.py``
+writes the same block by hand, as a lesson in swapping observers.  Its
+states follow Remark 3's naming, so every engine starts it with
+``xbar_hat = xbar``, ``w_hat = 0``.
+"""
+
+from __future__ import annotations
+
+import control as ct
+import numpy as np
+
+from ..constants import INPUT_NAMES, STATE_NAMES, W_HAT, XBAR_HAT, XBAR_INDEX
+from ..model.numeric import nominal_rhs
+from ..tools.declarations import declare_feedthrough
+
+__all__ = ["linear_observer_system"]
+
+
+def linear_observer_system(l1: float = 10.0, l2: float = 25.0,
+                           name: str = "ldo") -> ct.NonlinearIOSystem:
+    """A linear disturbance observer on xbar (examples/custom_observer.py):
+    ``xbar_hat' = fbar + gbar u + w_hat + l1 (xbar - xbar_hat)``,
+    ``w_hat' = l2 (xbar - xbar_hat)`` (error poles s^2 + l1 s + l2; the
+    default a double pole at -5 rad/s, the NDO's bandwidth)."""
+
+    rows = list(XBAR_INDEX)
+
+    def update(t, z, u, params):
+        x, uc = u[:7].tolist(), u[7:9].tolist()
+        F = nominal_rhs(x, uc)
+        e = np.array([x[j] for j in rows]) - z[6:]
+        return np.concatenate([params["ldo_l2"] * e,
+                               np.array([F[j] for j in rows]) + z[:6]
+                               + params["ldo_l1"] * e])
+    block = ct.nlsys(update, None, name=name, states=list(W_HAT + XBAR_HAT),
+                     inputs=list(STATE_NAMES + INPUT_NAMES),
+                     outputs=list(W_HAT + XBAR_HAT),
+                     params={"ldo_l1": float(l1), "ldo_l2": float(l2)})
+    return declare_feedthrough(block, False)     # outputs: the state
