@@ -54,7 +54,6 @@ from ..errors import (
 )
 from ..model.codegen import compiled
 from ..model.equations import branch_constants, envelope_bounds
-from . import fused
 from .loop import closed_loop, state_layout
 from .spec import CONTROLLERS, LoopSpec, spec_from
 from .scenarios import get_scenario
@@ -345,6 +344,8 @@ class _Run:
     def build(cls, loop, spec, T, T_in, U, jumps, dt, X0, resolve_switches):
         """The fused loop's arrays for ``loop`` (built from ``spec``): its
         flags from the spec, its state offsets from the named layout."""
+        from . import fused      # binds the compiled kernels: not at import
+
         cm = compiled()
         compensation = CONTROLLERS[spec.controller]
         gvals = tuple(float(getattr(spec.gains or Gains(), k))
