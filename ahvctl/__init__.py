@@ -32,7 +32,7 @@ sweep         robustness sweeps over the uncertainty box (local or Dask)
 montecarlo    probability of failure over the box, sensitivity indices (Monte Carlo)
 studies       long studies that stop cleanly and resume (rows on disk as runs finish)
 sampled       the sampled-data loop: discrete controller and NDO with ZOH
-errors        every exception and warning (SimulationError, EnvelopeError, ...)
+errors        every exception and warning (InputError, SimulationError, ...)
 cli           the ``ahvctl`` command
 ============  ==================================================
 """
@@ -44,7 +44,8 @@ from .constants import (
 )
 from .blocks.controllers import Gains, check_gains, controller_system
 from .errors import (
-    EnvelopeError, HurwitzError, ScheduleFallbackWarning, SimulationError,
+    AhvctlError, ChoiceError, EnvelopeError, HurwitzError, InputError,
+    InputTypeError, ScheduleFallbackWarning, SimulationError,
     SingularDecouplingError, TrimError,
 )
 from .analysis.linear import (
@@ -107,4 +108,6 @@ __all__ = [
     "linearize_scaled", "open_loop_linearization", "name_modes",
     "controllability_rank", "closed_loop_linearization", "eigenvalue_table",
     "dc_gains", "eq23_residuals", "reference_model",
+    # errors of inputs (every one also a ValueError or a TypeError)
+    "AhvctlError", "InputError", "ChoiceError", "InputTypeError",
 ]

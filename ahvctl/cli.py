@@ -49,6 +49,7 @@ from .constants import (
     STATE_NAMES,
     W_HAT,
 )
+from .errors import AhvctlError, ChoiceError, InputError, check_choices
 
 __all__ = ["build_parser", "main"]
 
@@ -100,12 +101,10 @@ def _controller_list(text: str) -> list[str]:
     from .sim.loop import CONTROLLERS
 
     names = [n.strip() for n in text.split(",") if n.strip()]
-    bad = [n for n in names if n not in CONTROLLERS]
-    if bad or not names:
-        raise argparse.ArgumentTypeError(
-            f"unknown controller(s) {', '.join(bad) or '(none)'}; valid: "
-            f"{', '.join(CONTROLLERS)}")
-    return names
+    try:
+        return check_choices("controller", names, CONTROLLERS)
+    except ChoiceError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _add_run_options(p: argparse.ArgumentParser, default_t: str) -> None:
@@ -146,7 +145,7 @@ def _sampling_options(args, t_final: float | None = None) -> dict:
     sample time checked against --dt (and the horizon, if given)."""
     if args.sample_time is None:
         if args.observer is not None or args.computation_delay:
-            raise ValueError("--observer and --computation-delay choose the "
+            raise InputError("--observer and --computation-delay choose the "
                              "discrete blocks of the sampled-data loop: give "
                              "--sample-time TS too")
         return {}
@@ -429,12 +428,10 @@ def _cmd_margins(args) -> int:
     )
     from .blocks.actuators import ActuatorLimits
 
-    ctrls = [c.strip() for c in args.controller.split(",") if c.strip()]
-    bad = [c for c in ctrls if c not in LINEAR_CONTROLLERS]
-    if bad or not ctrls:
-        raise ValueError(f"unknown controller(s) {bad}; valid: "
-                         f"{', '.join(LINEAR_CONTROLLERS)} (the paper's "
-                         "finite-time NDO has no linearisation)")
+    ctrls = check_choices(
+        "controller", [c.strip() for c in args.controller.split(",")
+                       if c.strip()], LINEAR_CONTROLLERS,
+        note=" (the paper's finite-time NDO has no linearisation)")
     act = ActuatorLimits() if args.actuators == "limited" else None
     table = margins_table(ctrls, act)
     if args.json:
@@ -526,11 +523,11 @@ def _cmd_sweep(args) -> int:
     out = Path(args.out)
     if args.plots_only:
         if not (out / "sweep.csv").exists():
-            raise ValueError(f"no sweep.csv in {out} to plot")
+            raise InputError(f"no sweep.csv in {out} to plot")
         result, wall = load_sweep(out), None
     else:
         if not args.corners and not args.samples:
-            raise ValueError("nothing to run: give --corners and/or "
+            raise InputError("nothing to run: give --corners and/or "
                              "--samples N")
         time_grid(args.t_final, args.dt)
         sampling = _sampling_options(args, args.t_final)   # before any file
@@ -596,7 +593,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ahvctl: {exc}; the finished runs are in {out}; continue with "
               f"the same command and --resume", file=sys.stderr)
         return exc.exit_status
-    except (ValueError, RuntimeError, OSError) as exc:
+    except (AhvctlError, ValueError, RuntimeError, OSError) as exc:
         # OSError: an unreachable Dask scheduler, an unwritable --out
         print(f"ahvctl: error: {exc}".splitlines()[0], file=sys.stderr)
         return 1

@@ -35,7 +35,7 @@ import numpy as np
 
 from ahvctl import ActuatorLimits
 from ahvctl.constants import NOMINAL, PERTURBATION_NAMES
-from ahvctl.errors import SimulationError, SingularDecouplingError
+from ahvctl.errors import SimulationError
 from ahvctl.model import C_MA_NOMINAL
 
 CASE2 = dict.fromkeys(PERTURBATION_NAMES, -0.25)
@@ -89,7 +89,7 @@ def run(item):
             r = run_scenario("case2", "baseline", t_final=t_final,
                              perturbations=h.get("perturbations", -0.25),
                              actuators=h.get("actuators"), **kw)
-    except (SimulationError, SingularDecouplingError) as exc:
+    except SimulationError as exc:      # singular decoupling too
         return label, f"diverges: {type(exc).__name__} at t = {exc.t:.1f} s"
     t = r.time
     eV = np.asarray(r.outputs["V"]) - 15180.0

@@ -37,7 +37,7 @@ import numpy as np
 
 from ahvctl import SensorNoise
 from ahvctl.constants import NDO_L, W_HAT
-from ahvctl.errors import SimulationError, SingularDecouplingError
+from ahvctl.errors import SimulationError
 from ahvctl.sim.scenarios import SCENARIOS, run_scenario, true_lumped_disturbance
 
 OBSERVERS = ("explicit", "implicit", "continuous")
@@ -68,7 +68,7 @@ def run(case):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             r = run_scenario(study, "ndobc", **kw)
-    except (SimulationError, SingularDecouplingError) as exc:
+    except SimulationError as exc:      # singular decoupling too
         return dict(out, failed=f"{type(exc).__name__} at t = {exc.t} s"
                     if getattr(exc, "t", None) is not None else str(exc))
     t = r.time

@@ -31,7 +31,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from ahvctl import ActuatorLimits, SensorNoise
-from ahvctl.errors import SimulationError, SingularDecouplingError
+from ahvctl.errors import SimulationError
 from ahvctl.sim.metrics import run_metrics
 from ahvctl.sim.scenarios import SCENARIOS, run_scenario, warm_up
 
@@ -66,7 +66,7 @@ def run(case, t_final=None):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             r = run_scenario(study, controller, t_final=t_final, **kw)
-    except (SimulationError, SingularDecouplingError) as exc:
+    except SimulationError as exc:      # singular decoupling too
         return case, {"outcome": f"fails at t = {exc.t:.1f} s"}, None
     m = run_metrics(r, sc.command, actuators=kw.get("actuators"))
     trace = (r.time[::10], np.asarray(r.outputs["V"])[::10] - sc.command[0],

@@ -22,11 +22,11 @@ from ahvctl.constants import DISTURBANCE_NAMES, STATE_NAMES
 from ahvctl.errors import ScheduleFallbackWarning
 from ahvctl.sim.loop import closed_loop
 from ahvctl.tools.interconnect import (
-    CHECKED_PYTHON_CONTROL,
     ScheduledInterconnect,
     check_internals,
     declare_feedthrough,
     feedthrough,
+    python_control_checked,
     scheduled,
 )
 from ahvctl.tools.solvers import RK4
@@ -318,7 +318,7 @@ def test_python_control_internals_are_as_checked():
     # the closures python-control calls on a nested system reach the
     # scheduled evaluation, not the original's iteration
     assert fast.updfcn.__closure__[0].cell_contents is fast
-    assert ct.__version__ >= CHECKED_PYTHON_CONTROL
+    assert python_control_checked()          # compared as versions
 
 
 def test_changed_internals_fail_loudly():

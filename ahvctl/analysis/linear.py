@@ -24,6 +24,7 @@ from ..blocks.plant import plant_system
 from ..blocks.trim import Trim
 from ..blocks.trim import trim as _trim
 from ..constants import DISTURBANCE_NAMES, OUTPUT_NAMES, STATE_NAMES, W_HAT
+from ..errors import InputError, check_choice
 from ..model.codegen import lie_layout
 from ..model.numeric import lumped_disturbance, nominal_lie_terms
 
@@ -89,13 +90,13 @@ def linearize_scaled(sys: ct.NonlinearIOSystem, xeq, ueq, *, eps: float = 1e-6,
     su = (np.asarray(input_scale, dtype=float) if input_scale is not None
           else _scale_vector(sys.input_labels,
                              {**STATE_SCALE, **_DEFAULT_INPUT_SCALE}))
-    sys._update_params(params)
-
+    # python-control's public evaluation (parameters set at each call: a
+    # linearisation takes a few dozen calls)
     def upd(t, xs, us, _params):
-        return sys._rhs(t, sx * xs, su * us) / sx
+        return sys.dynamics(t, sx * xs, su * us, params) / sx
 
     def out(t, xs, us, _params):
-        return sys._out(t, sx * xs, su * us)
+        return sys.output(t, sx * xs, su * us, params)
 
     scaled = ct.nlsys(upd, out, states=sys.nstates, inputs=sys.ninputs,
                       outputs=sys.noutputs, name=sys.name + "_scaled")
@@ -259,11 +260,10 @@ def closed_loop_linearization(controller: str = "baseline",
             "full" if controller == "ndobc-open" else "naive", gains=gains)
         ueq = np.concatenate([[tp.x[0], tp.x[2]], np.zeros(12)])
     else:
-        raise ValueError(f"unknown loop {controller!r}; valid: baseline, "
-                         "ndobc-open, naive-open (the NDO loop itself is "
-                         "not differentiable at trim)")
+        check_choice("loop", controller, ("baseline", "ndobc-open",
+                                          "naive-open"))
     if actuators is not None:
-        raise ValueError("actuators= is available for the 'baseline' loop")
+        raise InputError("actuators= is available for the 'baseline' loop")
     return linearize_scaled(sys, tp.x, ueq)
 
 

@@ -70,6 +70,7 @@ import control as ct
 import numpy as np
 
 from ..constants import STATE_NAMES, STATE_UNITS
+from ..errors import InputError, check_choice
 from ..tools.feedthrough import declare_feedthrough
 
 __all__ = ["ActuatorLimits", "SensorNoise", "elevator_system",
@@ -86,11 +87,11 @@ def _check_finite(owner: str, name: str, value: float, *, positive=False,
                   nonnegative=False) -> float:
     value = float(value)
     if not math.isfinite(value):
-        raise ValueError(f"{owner}.{name} = {value} is not finite")
+        raise InputError(f"{owner}.{name} = {value} is not finite")
     if positive and not value > 0:
-        raise ValueError(f"{owner}.{name} = {value} must be > 0")
+        raise InputError(f"{owner}.{name} = {value} must be > 0")
     if nonnegative and value < 0:
-        raise ValueError(f"{owner}.{name} = {value} must be >= 0")
+        raise InputError(f"{owner}.{name} = {value} must be >= 0")
     return value
 
 
@@ -132,7 +133,7 @@ class ActuatorLimits:
             _check_finite("ActuatorLimits", f.name, getattr(self, f.name),
                           positive=positive)
         if not self.beta_c_min < self.beta_c_max:
-            raise ValueError(
+            raise InputError(
                 f"ActuatorLimits.beta_c_min = {self.beta_c_min} must be below "
                 f"beta_c_max = {self.beta_c_max}")
 
@@ -148,11 +149,11 @@ def check_trim_within(limits: ActuatorLimits, delta_e: float,
                       beta_c: float) -> None:
     """Raise ``ValueError`` if a trim input lies outside the limits."""
     if abs(delta_e) > limits.delta_e_max:
-        raise ValueError(
+        raise InputError(
             f"the trim needs delta_e = {delta_e:.4g} rad, outside "
             f"ActuatorLimits.delta_e_max = {limits.delta_e_max:.4g} rad")
     if not limits.beta_c_min <= beta_c <= limits.beta_c_max:
-        raise ValueError(
+        raise InputError(
             f"the trim needs beta_c = {beta_c:.4g}, outside [beta_c_min, "
             f"beta_c_max] = [{limits.beta_c_min:g}, {limits.beta_c_max:g}]")
 
@@ -259,14 +260,12 @@ class SensorNoise:
         object.__setattr__(self, "std", dict(self.std))
         object.__setattr__(self, "bias", dict(self.bias))
         if not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ValueError(f"SensorNoise.seed = {self.seed!r} must be a "
+            raise InputError(f"SensorNoise.seed = {self.seed!r} must be a "
                              "non-negative integer")
         for attr in ("std", "bias"):
-            unknown = set(getattr(self, attr)) - set(STATE_NAMES)
-            if unknown:
-                raise ValueError(
-                    f"SensorNoise.{attr}: unknown state(s) {sorted(unknown)}; "
-                    f"valid: {', '.join(STATE_NAMES)}")
+            for name in getattr(self, attr):
+                check_choice(f"state in SensorNoise.{attr}", name,
+                             STATE_NAMES)
         for n, v in self.std.items():
             _check_finite("SensorNoise", f"std[{n!r}]", v, nonnegative=True)
         for n, v in self.bias.items():

@@ -62,6 +62,7 @@ from ..constants import (
 from ..errors import (
     EnvelopeError,
     HurwitzError,
+    InputError,
     SingularDecouplingError,
     check_choice,
 )
@@ -118,7 +119,7 @@ def check_gains(gains: Gains) -> Gains:
     """
     for k in GAIN_NAMES:
         if not isfinite(getattr(gains, k)):
-            raise ValueError(f"gain {k} = {getattr(gains, k)} is not finite")
+            raise InputError(f"gain {k} = {getattr(gains, k)} is not finite")
     for label, coeffs in (
             ("velocity s^3 + c12 s^2 + c11 s + c10", gains.velocity_polynomial),
             ("altitude s^4 + c23 s^3 + c22 s^2 + c21 s + c20",
@@ -156,7 +157,7 @@ def gamma_weights(gains: Gains = Gains(), compensation: str = "full",
     check_choice("compensation", compensation, COMPENSATIONS)
     values = tuple(gains.as_params().values())
     if len(values) != sum(degrees):
-        raise ValueError(f"{len(values)} gains do not fit relative degrees "
+        raise InputError(f"{len(values)} gains do not fit relative degrees "
                          f"{degrees} (need {sum(degrees)})")
     if compensation == "none":
         return ()

@@ -55,6 +55,7 @@ from ..constants import (
     XBAR_INDEX,
     XBAR_NAMES,
 )
+from ..errors import InputError
 from ..model.codegen import compiled, resolve_backend
 from ..model.equations import branch_constants
 from ..model.numeric import nominal_rhs
@@ -70,12 +71,12 @@ _ZERO_D = [0.0] * 6
 def _gains(lam: tuple, L: tuple) -> tuple:
     """Validated per-channel gains (k0, k1, k2) = lambda_k L^(1/3, 1/2, 1)."""
     if len(lam) != 3 or len(L) != 6:
-        raise ValueError(
+        raise InputError(
             f"ndo_lambda needs 3 values and ndo_L 6 (one per channel "
             f"{', '.join(XBAR_NAMES)}); got {len(lam)} and {len(L)}")
     for name, vals in (("ndo_lambda", lam), ("ndo_L", L)):
         if not all(isfinite(v) and v > 0 for v in vals):
-            raise ValueError(f"{name} = {vals}: every value must be finite "
+            raise InputError(f"{name} = {vals}: every value must be finite "
                              "and positive")
     return tuple(zip(*[(lam[0] * Li ** (1 / 3), lam[1] * sqrt(Li),
                         lam[2] * Li) for Li in L]))
@@ -174,7 +175,7 @@ def remark3_initial_state(x0, state_labels=None) -> np.ndarray:
     """
     x0 = np.asarray(x0, dtype=float).reshape(-1)
     if x0.shape != (7,):
-        raise ValueError(f"expected a plant state of 7 values, got {x0.shape}")
+        raise InputError(f"expected a plant state of 7 values, got {x0.shape}")
     if state_labels is None:
         state_labels = NDO_STATES
     value = dict(zip(STATE_NAMES, x0))

@@ -15,7 +15,7 @@ import control as ct
 import numpy as np
 
 from ..constants import CRUISE, INPUT_NAMES, STATE_NAMES
-from ..errors import TrimError
+from ..errors import TrimError, check_real
 from ..model.equations import envelope_violation
 from .plant import plant_system
 
@@ -82,11 +82,15 @@ def trim(V: float = CRUISE["V"], h: float = CRUISE["h"],
 
     Raises
     ------
+    ahvctl.errors.InputTypeError
+        If V or h is not a real number (a string, None, a list): a
+        TypeError.
     TrimError
         If V or h are not finite or lie outside the envelope
         (:data:`~ahvctl.constants.ENVELOPE`), if the root finder fails, or if
         the solution leaves the envelope (alpha or beta out of range).
     """
+    V, h = check_real("V", V, "trim"), check_real("h", h, "trim")
     outside = envelope_violation({"V": V, "h": h}, ("V", "h"))
     if outside:         # NaN fails the test too
         raise TrimError(f"outside the model's envelope: {outside}")

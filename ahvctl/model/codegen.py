@@ -47,7 +47,7 @@ from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
-from ..errors import check_choice
+from ..errors import InputError, check_choice
 from ..tools.files import write_atomic
 from .sources import PACKAGE, SOURCES
 
@@ -186,6 +186,6 @@ def resolve_backend(backend: str | None = None) -> str:
             "numba" if compiled().module.HAVE_NUMBA else "python")
     check_choice("backend", backend, BACKENDS)
     if backend == "numba" and not compiled().module.HAVE_NUMBA:
-        raise ValueError("backend 'numba' needs numba (pip install numba); "
+        raise InputError("backend 'numba' needs numba (pip install numba); "
                          "use backend='python'")
     return backend

@@ -58,6 +58,7 @@ from ..constants import (
     THRUST_SWITCH_BETA,
     XBAR_INDEX,
 )
+from ..errors import InputError, check_choice, check_choices
 
 __all__ = [
     "CONSTANT_NAMES",
@@ -199,18 +200,15 @@ def perturbation_dict(perturbations: Mapping[str, float] | Sequence[float]
     if perturbations is None:
         return {k: 0.0 for k in PERTURBATION_NAMES}
     if isinstance(perturbations, Mapping):
-        unknown = set(perturbations) - set(PERTURBATION_NAMES)
-        if unknown:
-            raise ValueError(
-                f"unknown perturbation(s) {sorted(unknown)}; valid names are "
-                f"{', '.join(PERTURBATION_NAMES)}")
+        if perturbations:           # {}: the nominal plant
+            check_choices("perturbation", perturbations, PERTURBATION_NAMES)
         return {k: float(perturbations.get(k, 0.0))
                 for k in PERTURBATION_NAMES}
     if np.ndim(perturbations) == 0:
         return {k: float(perturbations) for k in PERTURBATION_NAMES}
     values = list(perturbations)
     if len(values) != len(PERTURBATION_NAMES):
-        raise ValueError(
+        raise InputError(
             f"expected {len(PERTURBATION_NAMES)} perturbations "
             f"({', '.join(PERTURBATION_NAMES)}), got {len(values)}")
     return {k: float(v) for k, v in zip(PERTURBATION_NAMES, values)}
@@ -236,9 +234,9 @@ def validate_perturbations(perturbations=None, *, warn: bool = True
     deltas = perturbation_dict(perturbations)
     for name, value in deltas.items():
         if not math.isfinite(value):
-            raise ValueError(f"perturbation {name} = {value} is not finite")
+            raise InputError(f"perturbation {name} = {value} is not finite")
         if name != "D_CMa" and value <= -1.0:
-            raise ValueError(
+            raise InputError(
                 f"perturbation {name} = {value} makes its parameter "
                 f"non-positive (1 + {name} = {1 + value:g}); a relative "
                 "perturbation of a mass, inertia, area, chord, density or "
@@ -273,10 +271,8 @@ def constants_vector(perturbations=None, branch: str = "low",
         Values in the order of :data:`CONSTANT_NAMES`.
     """
     delta = validate_perturbations(perturbations, warn=warn)
-    if branch not in THRUST_BRANCHES:
-        raise ValueError(f"unknown thrust branch {branch!r}; valid: "
-                         f"{', '.join(THRUST_BRANCHES)}")
-    slope, offset = THRUST_BRANCHES[branch]
+    slope, offset = THRUST_BRANCHES[check_choice("thrust branch", branch,
+                                                 THRUST_BRANCHES)]
     values = {
         "m": nominal["m"] * (1 + delta["D_m"]),
         "mu": nominal["mu"],

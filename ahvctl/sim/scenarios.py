@@ -24,6 +24,7 @@ from typing import Callable
 import numpy as np
 
 from ..constants import DEFAULT_COMMAND, DEFAULT_DT, INPUT_NAMES, STATE_NAMES
+from ..errors import check_choice
 from ..model.numeric import lumped_disturbance
 from .simulate import simulate
 
@@ -116,11 +117,7 @@ def get_scenario(name: str | Scenario) -> Scenario:
     """Look a scenario up by name (a Scenario is returned as it is)."""
     if isinstance(name, Scenario):
         return name
-    try:
-        return SCENARIOS[name]
-    except KeyError:
-        raise ValueError(f"unknown scenario {name!r}; valid: "
-                         f"{', '.join(SCENARIOS)}") from None
+    return SCENARIOS[check_choice("scenario", name, SCENARIOS)]
 
 
 def run_scenario(scenario: str | Scenario, controller: str = "ndobc", *,

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..constants import DEFAULT_DT, DISTURBANCE_NAMES, OUTPUT_NAMES, W_HAT
+from ..errors import InputError, check_choice, check_choices
 from ..sim.scenarios import SCENARIOS, Scenario
 
 __all__ = ["COMPONENTS", "Component", "component_scenario", "predict",
@@ -72,10 +73,7 @@ def component_scenario(name: str, t_final: float = 150.0,
                        start: float | None = None) -> Scenario:
     """The disturbance study with one component alone (``start``: switch
     it on then instead of the paper's time)."""
-    if name not in COMPONENTS:
-        raise ValueError(f"unknown component {name!r}; valid: "
-                         f"{', '.join(COMPONENTS)}")
-    c = COMPONENTS[name]
+    c = COMPONENTS[check_choice("component", name, COMPONENTS)]
     if start is not None:
         c = Component(c.index, float(start), c.offset, c.amp, c.omega,
                       c.phase)
@@ -166,23 +164,20 @@ def run_ablation(out_dir=None, controllers=("ndobc", "baseline"), *,
     from ..sim.prepare import time_grid
     from ..tools.runner import run_tasks
 
-    bad = [c for c in controllers if c not in CONTROLLERS]
-    if bad or not controllers:
-        raise ValueError(f"unknown controller(s) {bad}; valid: "
-                         f"{', '.join(CONTROLLERS)}")
+    check_choices("controller", controllers, CONTROLLERS)
     if not components:
-        raise ValueError(f"no components given; valid: "
+        raise InputError(f"no components given; valid: "
                          f"{', '.join(COMPONENTS)}")
     for name in components:
         component_scenario(name)            # validates
     time_grid(t_final, dt)
     if not (math.isfinite(window) and 0 < window < t_final):
-        raise ValueError(f"window = {window} must lie in (0, t_final = "
+        raise InputError(f"window = {window} must lie in (0, t_final = "
                          f"{t_final:g}) s")
     last = max(COMPONENTS[n].start for n in components) if start is None \
         else start
     if not 0 <= last < t_final - window:
-        raise ValueError(f"the components start at up to {last:g} s: the "
+        raise InputError(f"the components start at up to {last:g} s: the "
                          f"horizon t_final = {t_final:g} s must leave the "
                          f"{window:g} s window after that")
     tasks = [(n, c, t_final, dt, start, window) for n in components

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..constants import DEFAULT_DT, PAPER_PERTURBATION_BOUND, PERTURBATION_NAMES
-from ..errors import check_choice
+from ..errors import InputError, check_choice, check_choices
 from ..sim.metrics import METRIC_FIELDS
 from ..tools.runner import RowFile, run_tasks
 
@@ -71,9 +71,9 @@ def sample_perturbations(n: int, distribution: str = "uniform",
     """
     check_choice("distribution", distribution, DISTRIBUTIONS)
     if not (isinstance(n, (int, np.integer)) and n >= 1):
-        raise ValueError(f"the number of samples must be at least 1, got {n!r}")
+        raise InputError(f"the number of samples must be at least 1, got {n!r}")
     if not (math.isfinite(bound) and 0 < bound < 1):
-        raise ValueError(f"bound = {bound} must lie in (0, 1)")
+        raise InputError(f"bound = {bound} must lie in (0, 1)")
     rng = np.random.default_rng(seed)
     shape = (int(n), len(PERTURBATION_NAMES))
     if distribution == "uniform":
@@ -170,10 +170,7 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
     from .sweep import _warm_batch
 
     P = sample_perturbations(samples, distribution, bound, seed)
-    bad = [c for c in controllers if c not in CONTROLLERS]
-    if bad or not controllers:
-        raise ValueError(f"unknown controller(s) {bad}; valid: "
-                         f"{', '.join(CONTROLLERS)}")
+    check_choices("controller", controllers, CONTROLLERS)
     get_scenario(scenario)
     time_grid(t_final, dt)
     out = Path(out_dir)

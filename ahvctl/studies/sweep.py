@@ -40,6 +40,7 @@ import numpy as np
 from ..constants import PAPER_PERTURBATION_BOUND, PERTURBATION_NAMES
 from ..errors import (
     EnvelopeError,
+    InputError,
     SimulationError,
     SingularDecouplingError,
     check_choice,
@@ -88,7 +89,7 @@ def box_samples(n: int, seed: int = 0, method: str = "lhs",
     from scipy.stats import qmc
 
     if not (isinstance(n, (int, np.integer)) and n >= 1):
-        raise ValueError(f"number of samples must be a positive integer, "
+        raise InputError(f"number of samples must be a positive integer, "
                          f"got {n!r}")
     d = len(PERTURBATION_NAMES)
     if method == "lhs":
@@ -96,8 +97,7 @@ def box_samples(n: int, seed: int = 0, method: str = "lhs",
     elif method == "sobol":
         sampler = qmc.Sobol(d=d, scramble=True, seed=seed)
     else:
-        raise ValueError(f"unknown sampling method {method!r}; valid: lhs, "
-                         "sobol")
+        check_choice("sampling method", method, ("lhs", "sobol"))
     return qmc.scale(sampler.random(n), -bound, bound)
 
 
@@ -188,7 +188,7 @@ def _one_run(task):
             resp = run_scenario(sc, controller, t_final=t_final, dt=dt,
                                 perturbations=pert, actuators=actuators,
                                 sensors=sensors, **(sampling or {}))
-    except (EnvelopeError, SingularDecouplingError, SimulationError) as exc:
+    except SimulationError as exc:      # envelope, singular or diverged
         outcome = ("envelope" if isinstance(exc, EnvelopeError)
                    else "singular" if isinstance(exc, SingularDecouplingError)
                    else "diverged")
@@ -272,7 +272,7 @@ def run_sweep(deltas: np.ndarray, controllers: Sequence[str] = (
     _check_engine(engine, sampling)
     deltas = np.atleast_2d(np.asarray(deltas, dtype=float))
     if deltas.shape[1] != len(PERTURBATION_NAMES):
-        raise ValueError(f"samples need {len(PERTURBATION_NAMES)} columns "
+        raise InputError(f"samples need {len(PERTURBATION_NAMES)} columns "
                          f"({', '.join(PERTURBATION_NAMES)}), got "
                          f"{deltas.shape[1]}")
     for c in controllers:
@@ -320,7 +320,7 @@ def _warm_up(engine: str, controllers, dt: float) -> Callable:
 def _check_engine(engine: str, sampling: dict | None) -> None:
     check_choice("engine", engine, ENGINES)
     if sampling and engine != "interconnect":
-        raise ValueError("the batch engine runs the continuous loop only; "
+        raise InputError("the batch engine runs the continuous loop only; "
                          "the sampled-data loop (sample_time) needs engine "
                          "'interconnect' (--engine interconnect)")
 

@@ -39,11 +39,19 @@ The schedule is rebuilt when the maps change, by ``set_connect_map``,
 parameters are set, i.e. at the start of every ``input_output_response``,
 ``dynamics`` or ``output`` call).
 
+A linear interconnect (python-control's ``LinearICSystem``, a
+``ct.StateSpace``) keeps its type: :func:`scheduled` returns a
+:class:`ScheduledLinearInterconnect`, which is both a scheduled interconnect
+and python-control's ``LinearICSystem`` -- the same ``A, B, C, D``, the same
+printed form, usable wherever a ``ct.StateSpace`` is.
+
 Reliance on python-control internals
 ------------------------------------
-Checked against python-control 0.10.2 (:func:`check_internals` verifies
-them when a schedule is built; tests/test_interconnect.py fails if they
-change):
+Checked against python-control 0.10.2; ``pyproject.toml`` bounds the
+dependency to that range (:data:`PYTHON_CONTROL_RANGE`).
+:func:`check_internals` verifies them when a schedule is built, and its
+message names the installed version and the checked range;
+tests/test_interconnect.py fails if they change:
 
 * ``InterconnectedSystem.syslist``, ``connect_map`` (block inputs x block
   outputs), ``input_map`` (block inputs x system inputs) and
@@ -57,6 +65,12 @@ change):
   holding ``updfcn``/``outfcn`` closures that call ``self._rhs`` /
   ``self._out`` (rebound here to the scheduled system, so that a scheduled
   loop nested in another interconnect is evaluated by its own schedule).
+
+``ahvctl.sim.sampled`` calls the same three methods (``_update_params``
+once per run, then ``_rhs`` / ``_out`` at every step) on the scheduled
+systems of a sampled loop, where the public ``dynamics`` / ``output`` would
+set the parameters again at every call.  Elsewhere ahvctl evaluates systems
+through the public ``dynamics`` / ``output``.
 """
 
 from __future__ import annotations
@@ -66,22 +80,37 @@ import warnings
 
 import control as ct
 import numpy as np
+from packaging.specifiers import SpecifierSet
+from packaging.version import Version
 
-from ..errors import ScheduleFallbackWarning
+from ..errors import ScheduleFallbackWarning, wrong_type
 from .feedthrough import (  # noqa: F401 - re-exported
     FEEDTHROUGH_ATTRIBUTE, declare_feedthrough, feedthrough,
 )
 from .feedthrough import block_feedthrough as _block_feedthrough
 
-__all__ = ["ScheduledInterconnect", "scheduled", "declare_feedthrough",
-           "feedthrough", "check_internals", "FEEDTHROUGH_ATTRIBUTE",
-           "CHECKED_PYTHON_CONTROL"]
+__all__ = ["ScheduledInterconnect", "ScheduledLinearInterconnect",
+           "scheduled", "declare_feedthrough", "feedthrough",
+           "check_internals", "python_control_checked",
+           "FEEDTHROUGH_ATTRIBUTE", "CHECKED_PYTHON_CONTROL",
+           "PYTHON_CONTROL_RANGE"]
 
 #: python-control version whose internals this module was checked against.
 CHECKED_PYTHON_CONTROL = "0.10.2"
+#: The versions ``pyproject.toml`` accepts (``control>=0.10.2,<0.11``): the
+#: release line of :data:`CHECKED_PYTHON_CONTROL`.
+PYTHON_CONTROL_RANGE = ">=0.10.2,<0.11"
 
 _NLSYS_RHS = ct.NonlinearIOSystem._rhs
 _NLSYS_OUT = ct.NonlinearIOSystem._out
+
+
+def python_control_checked(version: str | None = None) -> bool:
+    """Whether a python-control version (default: the installed one) lies
+    in :data:`PYTHON_CONTROL_RANGE`, compared as versions (``0.10.10``
+    after ``0.10.2``), not as strings."""
+    return Version(ct.__version__ if version is None else version) in \
+        SpecifierSet(PYTHON_CONTROL_RANGE)
 
 
 def check_internals(sys: ct.InterconnectedSystem) -> None:
@@ -90,15 +119,18 @@ def check_internals(sys: ct.InterconnectedSystem) -> None:
     Raises
     ------
     RuntimeError
-        Naming what is missing or has changed shape, and the version this
-        module was checked against (:data:`CHECKED_PYTHON_CONTROL`).
+        Naming what is missing or has changed shape, the installed version
+        and the versions this module was checked against
+        (:data:`CHECKED_PYTHON_CONTROL`, :data:`PYTHON_CONTROL_RANGE`).
     """
     def fail(what):
+        where = ("inside" if python_control_checked() else "outside")
         raise RuntimeError(
-            f"python-control {ct.__version__}: {what}; ahvctl.tools.interconnect "
-            f"was checked against python-control {CHECKED_PYTHON_CONTROL}: "
-            "use schedule=False (python-control's own iteration) or update "
-            "ahvctl")
+            f"python-control {ct.__version__} ({where} the range "
+            f"{PYTHON_CONTROL_RANGE} that ahvctl requires): {what}; "
+            "ahvctl.tools.interconnect was checked against python-control "
+            f"{CHECKED_PYTHON_CONTROL}: use schedule=False (python-control's "
+            "own iteration) or update ahvctl")
     for name in ("syslist", "connect_map", "input_map", "output_map"):
         if not hasattr(sys, name):
             fail(f"InterconnectedSystem has no attribute {name!r}")
@@ -272,6 +304,13 @@ class ScheduledInterconnect(ct.InterconnectedSystem):
         return self.output_map @ np.concatenate([y, ulist])
 
 
+class ScheduledLinearInterconnect(ScheduledInterconnect, ct.LinearICSystem):
+    """A scheduled linear interconnect: still python-control's
+    ``LinearICSystem`` (a ``ct.StateSpace`` with the same ``A, B, C, D``,
+    printed as python-control prints it), evaluated by schedule in
+    ``ct.input_output_response`` (where python-control iterates)."""
+
+
 def _outputs_are_state(sys) -> bool:
     """Whether a block's outputs are the leading entries of its state."""
     return (type(sys)._out is _NLSYS_OUT and sys.outfcn is None
@@ -357,21 +396,24 @@ def scheduled(sys: ct.InterconnectedSystem) -> ScheduledInterconnect:
         ``ct.input_output_response`` equals that of ``sys``.  It falls
         back to python-control's iteration (with a
         ``ScheduleFallbackWarning``) where no evaluation order can be
-        proved.
+        proved.  For a linear interconnect (a ``ct.StateSpace``), a
+        :class:`ScheduledLinearInterconnect`: a ``ct.StateSpace`` still.
 
     Raises
     ------
-    TypeError
-        If ``sys`` is not an interconnected system.
+    ahvctl.errors.InputTypeError
+        If ``sys`` is not an interconnected system (a ``TypeError``).
     RuntimeError
         If python-control's internals differ from those this module relies
         on (see :func:`check_internals`).
     """
     if not isinstance(sys, ct.InterconnectedSystem):
-        raise TypeError(f"scheduled() needs a ct.InterconnectedSystem (from "
-                        f"ct.interconnect), got {type(sys).__name__}")
+        raise wrong_type("sys", sys, "a ct.InterconnectedSystem (from "
+                         "ct.interconnect)", function="scheduled")
     fast = copy.copy(sys)
-    fast.__class__ = ScheduledInterconnect
+    fast.__class__ = (ScheduledLinearInterconnect
+                      if isinstance(sys, ct.StateSpace)
+                      else ScheduledInterconnect)
     fast.syslist = list(sys.syslist)
     for name in ("connect_map", "input_map", "output_map"):
         setattr(fast, name, np.array(getattr(sys, name), dtype=float))

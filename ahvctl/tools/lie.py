@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import sympy
 
-from ..errors import SingularDecouplingError
+from ..errors import InputError, InputTypeError, SingularDecouplingError
 from .decoupling import SINGULAR_RTOL, decoupling_singular
 
 __all__ = [
@@ -110,16 +110,17 @@ def _as_symbols(x: Any) -> tuple[sympy.Symbol, ...]:
     try:
         xs = tuple(x)
     except TypeError:
-        raise TypeError(
-            f"x must be a sequence of sympy symbols, got {type(x).__name__}"
-        ) from None
+        raise InputTypeError(
+            f"x must be a sequence of sympy symbols, got {type(x).__name__}",
+            "x", "a sequence of sympy symbols") from None
     if len(xs) == 0:
-        raise ValueError("x must contain at least one state symbol")
+        raise InputError("x must contain at least one state symbol")
     for s in xs:
         if not isinstance(s, sympy.Symbol):
-            raise TypeError(f"state {s!r} in x is not a sympy Symbol")
+            raise InputTypeError(f"state {s!r} in x is not a sympy Symbol",
+                                 "x", "a sequence of sympy symbols")
     if len(set(xs)) != len(xs):
-        raise ValueError(f"x contains repeated symbols: {xs}")
+        raise InputError(f"x contains repeated symbols: {xs}")
     return xs
 
 
@@ -127,14 +128,14 @@ def _as_field(field: Any, n: int, name: str = "field") -> sympy.Matrix:
     try:
         M = sympy.Matrix(field)
     except Exception as exc:  # sympy raises several types here
-        raise ValueError(
+        raise InputError(
             f"{name} cannot be converted to a sympy Matrix: {exc}"
         ) from exc
     if M.rows != n or M.cols < 1:
         hint = ""
         if M.rows == 1 and M.cols == n:
             hint = " (got a row; pass a column, e.g. sympy.Matrix([...]))"
-        raise ValueError(
+        raise InputError(
             f"{name} must have n = {n} rows (one per state) and at least one "
             f"column, got shape {M.rows} x {M.cols}{hint}"
         )
@@ -146,7 +147,7 @@ def _as_scalar(phi: Any, name: str = "phi") -> sympy.Expr:
         phi = sympy.Matrix(phi)
     if isinstance(phi, sympy.MatrixBase):
         if phi.shape != (1, 1):
-            raise ValueError(
+            raise InputError(
                 f"{name} must be a scalar expression, got a "
                 f"{phi.rows} x {phi.cols} Matrix"
             )
@@ -154,13 +155,13 @@ def _as_scalar(phi: Any, name: str = "phi") -> sympy.Expr:
     try:
         return sympy.sympify(phi)
     except sympy.SympifyError as exc:
-        raise ValueError(f"{name} is not a valid sympy expression: {exc}") from exc
+        raise InputError(f"{name} is not a valid sympy expression: {exc}") from exc
 
 
 def _as_outputs(h: Any) -> list[sympy.Expr]:
     if isinstance(h, sympy.MatrixBase):
         if h.rows != 1 and h.cols != 1:
-            raise ValueError(
+            raise InputError(
                 f"h must be a vector of outputs, got a {h.rows} x {h.cols} Matrix"
             )
         items = list(h)
@@ -169,15 +170,17 @@ def _as_outputs(h: Any) -> list[sympy.Expr]:
     else:
         items = [h]
     if len(items) == 0:
-        raise ValueError("h must contain at least one output")
+        raise InputError("h must contain at least one output")
     return [_as_scalar(hi, name=f"h[{i}]") for i, hi in enumerate(items)]
 
 
 def _as_order(order: Any, name: str = "order") -> int:
     if isinstance(order, bool) or not isinstance(order, (int, np.integer)):
-        raise TypeError(f"{name} must be a non-negative integer, got {order!r}")
+        raise InputTypeError(
+            f"{name} must be a non-negative integer, got {order!r}", name,
+            "a non-negative integer")
     if order < 0:
-        raise ValueError(f"{name} must be a non-negative integer, got {order}")
+        raise InputError(f"{name} must be a non-negative integer, got {order}")
     return int(order)
 
 
@@ -233,10 +236,10 @@ def lie_derivative(
 
     Raises
     ------
-    ValueError
+    ahvctl.errors.InputError
         If the shapes of `phi`, `field` and `x` are inconsistent, or if
         ``order != 1`` for a multi-column field.
-    TypeError
+    ahvctl.errors.InputTypeError
         If `x` does not hold sympy symbols or `order` is not an integer.
 
     Examples
@@ -257,7 +260,7 @@ def lie_derivative(
             phi = _lie_row(phi, F, xs)[0, 0]
         return phi
     if order != 1:
-        raise ValueError(
+        raise InputError(
             f"order must be 1 for a multi-column field ({F.rows} x {F.cols}), "
             f"got order={order}; nest calls to build L_g L_f^k phi"
         )
@@ -294,7 +297,7 @@ def _normalise_point(point: Mapping, x: tuple) -> dict:
     for key, val in point.items():
         if isinstance(key, str):
             if key not in by_name:
-                raise ValueError(f"point key {key!r} is not a state name in x")
+                raise InputError(f"point key {key!r} is not a state name in x")
             key = by_name[key]
         pt[key] = val
     return pt
@@ -304,7 +307,7 @@ def _check_nonsingular(A: sympy.Matrix, point: dict) -> None:
     A_pt = A.subs(point).evalf()
     free = A_pt.free_symbols
     if free:
-        raise ValueError(
+        raise InputError(
             f"point {point} does not fix all symbols of the decoupling "
             f"matrix; missing values for {sorted(free, key=str)}"
         )
@@ -383,10 +386,10 @@ def input_relative_degree(
 
     Raises
     ------
-    ValueError
+    ahvctl.errors.InputError
         On shape mismatch, non-square systems, or if some output has no
         relative degree ``<= max_order`` (the error names the output index).
-    TypeError
+    ahvctl.errors.InputTypeError
         If `x` does not hold sympy symbols or `max_order` is not an integer.
     SingularDecouplingError
         If `point` is given and ``A(point)`` is singular
@@ -397,11 +400,11 @@ def input_relative_degree(
     n = len(xs)
     F = _as_field(f, n, name="f")
     if F.cols != 1:
-        raise ValueError(f"f must be an n x 1 column, got shape {F.rows} x {F.cols}")
+        raise InputError(f"f must be an n x 1 column, got shape {F.rows} x {F.cols}")
     G = _as_field(g, n, name="g")
     H = _as_outputs(h)
     if len(H) != G.cols:
-        raise ValueError(
+        raise InputError(
             f"input_relative_degree needs a square system: h has {len(H)} "
             f"outputs but g has {G.cols} input columns"
         )
@@ -412,7 +415,7 @@ def input_relative_degree(
     A_rows = []
     for i, (k, row) in enumerate(rows):
         if k is None:
-            raise ValueError(
+            raise InputError(
                 f"output {i} (h[{i}] = {H[i]}) has no input relative degree "
                 f"<= max_order = {max_order}: L_g L_f^(k-1) h[{i}] is "
                 f"identically zero for k = 1..{max_order}"
@@ -466,14 +469,14 @@ def disturbance_relative_degree(
 
     Raises
     ------
-    ValueError
+    ahvctl.errors.InputError
         On shape mismatch.
     """
     xs = _as_symbols(x)
     n = len(xs)
     F = _as_field(f, n, name="f")
     if F.cols != 1:
-        raise ValueError(f"f must be an n x 1 column, got shape {F.rows} x {F.cols}")
+        raise InputError(f"f must be an n x 1 column, got shape {F.rows} x {F.cols}")
     P = _as_field(p, n, name="p")
     H = _as_outputs(h)
     max_order = n if max_order is None else _as_order(max_order, "max_order")
@@ -522,7 +525,7 @@ def classify_disturbance(
 
     Raises
     ------
-    ValueError, SingularDecouplingError
+    ahvctl.errors.InputError, SingularDecouplingError
         As raised by :func:`input_relative_degree`.
     """
     ird = input_relative_degree(
@@ -582,7 +585,7 @@ def relative_degree_chain(
     xs = _as_symbols(x)
     F = _as_field(f, len(xs), name="f")
     if F.cols != 1:
-        raise ValueError(f"f must be an n x 1 column, got shape {F.rows} x {F.cols}")
+        raise InputError(f"f must be an n x 1 column, got shape {F.rows} x {F.cols}")
     order = _as_order(order)
     phi = _as_scalar(h_i, name="h_i")
     chain: list[sympy.Expr] = []

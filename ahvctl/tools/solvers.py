@@ -39,6 +39,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import DenseOutput, OdeSolver
 from scipy.integrate._ivp.common import warn_extraneous
 
+from ..errors import InputError, diverged
+
 
 __all__ = ["DEFAULT_DT", "RK4"]
 
@@ -60,15 +62,16 @@ _SNAP = 1e-12
 
 
 def _validate_dt(dt: object, name: str) -> float:
-    """Return `dt` as a float, raising ``ValueError`` unless positive and finite."""
+    """Return `dt` as a float, raising :class:`~ahvctl.errors.InputError`
+    (a ValueError) unless positive and finite."""
     try:
         value = float(dt)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise ValueError(
+        raise InputError(
             f"`{name}` (the RK4 step size dt) must be a real number, got {dt!r}."
         ) from None
     if not (np.isfinite(value) and value > 0.0):
-        raise ValueError(
+        raise InputError(
             f"`{name}` (the RK4 step size dt) must be positive and finite, got {dt!r}."
         )
     return value
@@ -186,7 +189,7 @@ class RK4(OdeSolver):
         warn_extraneous(extraneous)
         self._switches = tuple(switches)
         if not (np.isfinite(switch_margin) and switch_margin > 0):
-            raise ValueError(f"`switch_margin` must be positive and finite, "
+            raise InputError(f"`switch_margin` must be positive and finite, "
                              f"got {switch_margin!r}")
         self._margin = float(switch_margin)
         self._last_split: dict[int, int] = {}  # switch -> step of last split
@@ -203,7 +206,7 @@ class RK4(OdeSolver):
                 first_step is not None
                 and _validate_dt(first_step, "first_step") != self.dt
             ):
-                raise ValueError(
+                raise InputError(
                     "`dt` and its alias `first_step` were both given with "
                     f"different values ({dt!r} and {first_step!r}); give one."
                 )
@@ -229,19 +232,22 @@ class RK4(OdeSolver):
         # which also copies it out of the array returned by ``fun`` (that
         # may be a reused buffer): H1 = h/2*k1, H2 = h/2*k2, K3 = h*k3,
         # K4 = h*k4.
+        point = y
         try:
-            H1 = h2 * fun(t, y)
-            H2 = h2 * fun(t_mid, y + H1)
-            K3 = h * fun(t_mid, y + H2)
-            K4 = h * fun(t_new, y + K3)
+            H1 = h2 * fun(t, point)
+            point = y + H1
+            H2 = h2 * fun(t_mid, point)
+            point = y + H2
+            K3 = h * fun(t_mid, point)
+            point = y + K3
+            K4 = h * fun(t_new, point)
         except (ArithmeticError, ValueError) as exc:
             # A diverging state makes plain-float model code overflow
             # (OverflowError, ZeroDivisionError) or leave a math function's
-            # domain; other errors (including ValueError subclasses such as
-            # a singular decoupling matrix) propagate unchanged.
-            if type(exc) is ValueError and "math domain" not in str(exc):
-                raise
-            if isinstance(exc, ValueError) and type(exc) is not ValueError:
+            # domain at a non-finite stage state (cos(inf)); other errors
+            # (ahvctl's own, such as a singular decoupling matrix, or a
+            # ValueError at a finite state) propagate unchanged.
+            if not diverged(exc, point):
                 raise
             return (
                 f"RK4 right-hand side failed ({type(exc).__name__}: {exc}) "
