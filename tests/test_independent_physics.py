@@ -1,8 +1,10 @@
 """The model, the perturbations and the observer against hand evaluations.
 
-Every expected value here is computed in this file from SPEC §1 and §3 as
-printed: the constants are typed in from SPEC.md (not imported from
-ahvctl), the equations written out with ``math`` on floats.  The package's
+Every expected value here is computed in this file from the model and the
+observer as Yang et al. 2013 print them (Section II, eqs. (1)-(6) and
+(15)): the constants are typed in from the paper and, for the engine's
+zeta and wn that it does not print, from docs/model.md ("Constants"), not
+imported from ahvctl; the equations written out with ``math`` on floats.  The package's
 generated right side (``codegen.compiled().rhs``), its plant block and its
 observer block must agree with them to rounding.  The last test runs the
 paper's six 150 s runs and checks the claims' verdicts and the baseline's
@@ -22,7 +24,7 @@ from ahvctl.model import constants_vector
 from ahvctl.model.codegen import compiled
 
 # --------------------------------------------------------------------------
-# SPEC §1, typed in
+# Yang et al. 2013, Section II (engine: docs/model.md), typed in
 # --------------------------------------------------------------------------
 M0 = 9375.0             # slug
 MU = 1.39e16            # ft^3/s^2
@@ -37,7 +39,7 @@ C_MA = 0.036617         # linear alpha coefficient of C_M(alpha)
 
 PERTURBATIONS = ("D_m", "D_I", "D_S", "D_cbar", "D_rho", "D_ce", "D_CMa")
 
-# SPEC §3
+# Yang et al. 2013, eq. (15) and Section V (the observer's gains)
 LAMBDA = (3.0, 1.5, 1.1)
 #: L_i for the channels (V, gamma, h, alpha, q, beta_dot), in that order
 L_CHANNEL = (10.0, 0.01, 100.0, 0.5, 1.0, 5.0)
@@ -54,7 +56,7 @@ X_HIGH = [14800.0, -0.008, 109000.0, 0.02, -0.01, 1.4, -0.05]  # beta >= 1
 
 
 def hand_terms(x, u, deltas=None):
-    """The pieces of SPEC §1 at (x, u), perturbed by ``deltas``."""
+    """The pieces of eqs. (1)-(6) at (x, u), perturbed by ``deltas``."""
     p = {k: 0.0 for k in PERTURBATIONS}
     p.update(deltas or {})
     V, gamma, h, alpha, q, beta, beta_dot = x
@@ -91,7 +93,7 @@ def hand_terms(x, u, deltas=None):
 
 
 def hand_rhs(x, u, d=(0.0,) * 6, deltas=None):
-    """x' of SPEC §1 by hand."""
+    """x' of eqs. (1)-(6) by hand."""
     V, gamma, h, alpha, q, beta, beta_dot = x
     t = hand_terms(x, u, deltas)
     V_dot = (t["T"] * math.cos(alpha) - t["D"]) / t["m"] + t["grav_V"] + d[0]
@@ -162,7 +164,7 @@ def test_force_equations_by_hand(backend):
     assert F[0] == pytest.approx(V_dot, rel=1e-12)
     assert F[1] == pytest.approx(gamma_dot, rel=1e-12)
     assert F[2] == pytest.approx(V * math.sin(gamma) + D[2], rel=1e-14)
-    # alpha' carries the full gamma', d2 included (SPEC §1)
+    # alpha' carries the full gamma', d2 included (docs/model.md, "Equations")
     assert F[3] == pytest.approx(q - gamma_dot + D[3], rel=1e-12)
     assert F[5] == beta_dot
     assert F[6] == pytest.approx(-2 * ZETA * WN * beta_dot - WN**2 * beta
@@ -188,7 +190,7 @@ def test_whole_right_side_by_hand(x, backend):
 
 def _expected_perturbed(name, delta):
     """x' with one perturbation, from the nominal pieces and the way the
-    parameter enters (SPEC §1), d = 0."""
+    parameter enters (Yang et al. 2013, Section II), d = 0."""
     V, gamma, h, a, q, beta, beta_dot = X
     t = hand_terms(X, U)                           # nominal pieces
     aero_V = (t["T"] * math.cos(a) - t["D"]) / M0  # (T cos a - D)/m
@@ -371,13 +373,9 @@ def test_full_horizon_claims_and_offsets():
     from ahvctl.blocks.controllers import Gains
     from ahvctl.blocks.trim import trim
     from ahvctl.model import lumped_disturbance
-    from ahvctl.sim.scenarios import PAPER_CONTROLLERS, SCENARIOS
-    from ahvctl.studies.reproduce import (
-        PAPER_STUDIES,
-        claim_verdicts,
-        measure_claims,
-        run_many,
-    )
+    from ahvctl.sim.scenarios import PAPER_CONTROLLERS, PAPER_STUDIES, SCENARIOS
+    from ahvctl.studies.claims import claim_verdicts, measure_claims
+    from ahvctl.studies.reproduce import run_many
 
     runs = run_many([(s, c) for s in PAPER_STUDIES for c in PAPER_CONTROLLERS],
                     jobs=2, progress=None)

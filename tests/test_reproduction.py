@@ -33,7 +33,7 @@ from ahvctl.sim.scenarios import (
     paper_disturbance,
     run_scenario,
 )
-from ahvctl.studies.reproduce import (
+from ahvctl.studies.claims import (
     CLAIM_THRESHOLDS,
     PAPER_WORDS,
     ClaimMeasurements,
@@ -83,7 +83,8 @@ def disturbance_runs():
             for c in ("ndobc", "baseline")}
 
 
-#: The constant disturbances of the Fig. 2 study from t = 50 s (SPEC §6).
+#: The constant disturbances of the Fig. 2 study from t = 50 s (Yang et al.
+#: 2013, Section V).
 D_50 = np.array([-5.0, 0.0, 30.0, 0.0, 0.0, 0.5])
 
 
@@ -127,7 +128,7 @@ def test_controllers_coincide_before_50s(disturbance_runs,
 
 
 def test_observer_tracks_lumped_disturbance(disturbance_runs):
-    """After 60 s w_hat = w = d (SPEC §2: no perturbation, so the lumped
+    """After 60 s w_hat = w = d (eq. (12): no perturbation, so the lumped
     disturbance is d itself; w4 = d4 - d2 = 0 before 100 s).  Channels with
     no disturbance stay exactly at zero (Remark 3 holds channel by channel:
     each channel sees only its own xbar_i and model row)."""

@@ -30,10 +30,12 @@ from .simulate import simulate
 
 __all__ = ["Scenario", "SCENARIOS", "get_scenario", "run_scenario",
            "paper_disturbance", "true_lumped_disturbance", "PAPER_CONTROLLERS",
-           "warm_up"]
+           "PAPER_STUDIES", "warm_up"]
 
 #: The two controllers every paper scenario compares.
 PAPER_CONTROLLERS = ("ndobc", "baseline")
+#: The paper's three studies (Section V), in figure order.
+PAPER_STUDIES = ("disturbance", "case1", "case2")
 
 
 def paper_disturbance(T) -> np.ndarray:

@@ -23,10 +23,11 @@ from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
+from ..errors import InputError
 from .files import write_atomic
 
 __all__ = ["RowFile", "run_tasks", "StudyInterrupted", "ConfigMismatch",
-           "config_difference"]
+           "config_difference", "check_config", "record_config"]
 
 
 class StudyInterrupted(RuntimeError):
@@ -42,8 +43,9 @@ class StudyInterrupted(RuntimeError):
         return 128 + self.signum
 
 
-class ConfigMismatch(ValueError):
-    """A results directory belongs to a study with another configuration."""
+class ConfigMismatch(InputError):
+    """A results directory belongs to a study with another configuration
+    (a ValueError)."""
 
 
 class RowFile:
@@ -85,22 +87,14 @@ class RowFile:
                     raise ConfigMismatch(
                         f"{self.path} has no recorded configuration "
                         f"({self.config_path.name}); cannot resume it")
-            else:
-                shown = config_difference(
-                    json.loads(self.config_path.read_text()), self.config)
-                if shown:
-                    raise ConfigMismatch(
-                        f"{self.path.parent} holds a study with another "
-                        f"configuration ({shown}); use another --out or the "
-                        "recorded options")
+            check_config(self.config_path, self.config, self.path.parent)
             if has_rows:
                 self.rows = self._read_complete()
         elif has_rows:
             raise ConfigMismatch(
                 f"{self.path} exists and is not empty: give --resume to "
                 "continue that study, or another --out")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        write_atomic(self.config_path, json.dumps(self.config, indent=2))
+        record_config(self.config_path, self.config)
         self._fh = open(self.path, "a" if self.rows else "w", newline="")
         self._writer = csv.DictWriter(self._fh, fieldnames=self.fields)
         if not self.rows:
@@ -149,6 +143,27 @@ class RowFile:
             w.writerows(rows)
         os.replace(fh.name, self.path)
         return rows
+
+
+def check_config(path, config: dict, holder) -> None:
+    """Compare a study's configuration with the one recorded at ``path``
+    (nothing to compare if none is): a :class:`ConfigMismatch` naming
+    ``holder`` (the directory of the results) and every differing key.
+    ``config`` is compared as JSON stores it (tuples as lists)."""
+    path = Path(path)
+    if not path.exists():
+        return
+    shown = config_difference(json.loads(path.read_text()),
+                              json.loads(json.dumps(config)))
+    if shown:
+        raise ConfigMismatch(
+            f"{holder} holds a study with another configuration ({shown}); "
+            "use another --out or the recorded options")
+
+
+def record_config(path, config: dict) -> None:
+    """Write a study's configuration to ``path`` (JSON, atomically)."""
+    write_atomic(path, json.dumps(config, indent=2))
 
 
 def config_difference(old: dict, new: dict) -> str | None:
