@@ -116,12 +116,13 @@ class ScheduleFallbackWarning(UserWarning):
     python-control's own iteration (see :mod:`ahvctl.tools.interconnect`)."""
 
 
-def check_choice(kind: str, value, valid):
+def check_choice(kind: str, value, valid, *, note: str = ""):
     """``value`` if it is one of ``valid``, else a :class:`ChoiceError`
-    (a ValueError) naming the valid choices."""
+    (a ValueError) naming the valid choices:
+    ``unknown <kind> 'value'; valid: a, b``, then ``note``."""
     if not _member(value, valid):
         raise ChoiceError(f"unknown {kind} {value!r}; valid: "
-                          f"{', '.join(valid)}", kind, value, valid)
+                          f"{', '.join(valid)}{note}", kind, value, valid)
     return value
 
 

@@ -260,8 +260,10 @@ def closed_loop_linearization(controller: str = "baseline",
             "full" if controller == "ndobc-open" else "naive", gains=gains)
         ueq = np.concatenate([[tp.x[0], tp.x[2]], np.zeros(12)])
     else:
-        check_choice("loop", controller, ("baseline", "ndobc-open",
-                                          "naive-open"))
+        check_choice("loop", controller,
+                     ("baseline", "ndobc-open", "naive-open"),
+                     note=" (the NDO loop itself is not differentiable at "
+                     "trim)")
     if actuators is not None:
         raise InputError("actuators= is available for the 'baseline' loop")
     return linearize_scaled(sys, tp.x, ueq)
