@@ -13,8 +13,9 @@ Sources
 [YLSG13]  J. Yang, S. Li, C. Sun, L. Guo, "Nonlinear-Disturbance-Observer-
           Based Robust Flight Control for Airbreathing Hypersonic Vehicles",
           IEEE Trans. Aerospace and Electronic Systems 49(2), 2013.
-[SPEC]    ../shared/SPEC.md of this project (the authoritative reading of
-          [YLSG13]; section numbers below refer to it).
+[MODEL]   docs/model.md of this repository: the model as ahvctl reads
+          [YLSG13] (equations, constants, perturbations, trim), with what
+          the paper leaves out.
 """
 
 from __future__ import annotations
@@ -56,15 +57,17 @@ __all__ = [
 # --------------------------------------------------------------------------
 # Signal names (order matters: it is the order of the state vector)
 # --------------------------------------------------------------------------
-#: Plant state, SPEC §1.
+#: Plant state, [YLSG13] eqs. (1)-(6).
 STATE_NAMES = ("V", "gamma", "h", "alpha", "q", "beta", "beta_dot")
 #: Control inputs: elevator deflection and throttle command.
 INPUT_NAMES = ("delta_e", "beta_c")
-#: External disturbances d1..d6, entering state rows 1-5 and 7 (SPEC §1).
+#: External disturbances d1..d6, entering state rows 1-5 and 7 ([MODEL],
+#: "Equations").
 DISTURBANCE_NAMES = tuple(f"d{i}" for i in range(1, 7))
 #: Controlled outputs y = [V, h].
 OUTPUT_NAMES = ("V", "h")
-#: The observed sub-state xbar = p^T x (every state but beta), SPEC §3.
+#: The observed sub-state xbar = p^T x (every state but beta), the state of
+#: the observer of [YLSG13] eq. (15).
 XBAR_NAMES = ("V", "gamma", "h", "alpha", "q", "beta_dot")
 #: Rows of xbar in the state vector (the rows of p that w enters).
 XBAR_INDEX = tuple(STATE_NAMES.index(n) for n in XBAR_NAMES)
@@ -84,7 +87,7 @@ STATE_UNITS = MappingProxyType({
 INPUT_UNITS = MappingProxyType({"delta_e": "rad", "beta_c": "-"})
 
 # --------------------------------------------------------------------------
-# Nominal physical constants, [SPEC] §1 / [YLSG13] Section II
+# Nominal physical constants, [YLSG13] Section II / [MODEL] "Constants"
 # --------------------------------------------------------------------------
 NOMINAL = MappingProxyType({
     "m": 9375.0,            # slug, vehicle mass
@@ -96,19 +99,21 @@ NOMINAL = MappingProxyType({
     "R_E": 20_903_500.0,    # ft, radius of the Earth
     "c_e": 0.0292,          # 1/rad, elevator effectiveness
     # Engine (second-order throttle dynamics).  Not printed in [YLSG13];
-    # the values commonly used with this model ([SPEC] §1).
+    # the values commonly used with this model ([MODEL], "Constants").
     "zeta": 0.7,            # -, engine damping ratio
     "wn": 5.0,              # rad/s, engine natural frequency
 })
 
-#: The seven relative perturbations of [SPEC] §1, in order.  Each scales its
+#: The seven relative perturbations of [YLSG13] Section II (bounds: eq.
+#: (7); [MODEL], "Perturbations"), in order.  Each scales its
 #: nominal value by (1 + Delta); ``D_CMa`` scales the linear alpha term of
 #: C_M(alpha).  They act on the true plant only.
 PERTURBATION_NAMES = ("D_m", "D_I", "D_S", "D_cbar", "D_rho", "D_ce", "D_CMa")
 #: The paper's uncertainty box: ``|Delta| <= 0.25`` for every parameter.
 PAPER_PERTURBATION_BOUND = 0.25
 
-#: Thrust coefficient C_T = slope * beta + offset on each branch ([SPEC] §1).
+#: Thrust coefficient C_T = slope * beta + offset on each branch ([YLSG13]
+#: Section II; [MODEL], "Equations").
 #: Continuous at beta = 1: 0.02576 = 0.0224 + 0.00336.
 THRUST_BRANCHES = MappingProxyType({
     "low": (0.02576, 0.0),          # beta < 1
@@ -119,10 +124,11 @@ THRUST_SWITCH_BETA = 1.0
 # --------------------------------------------------------------------------
 # Flight condition
 # --------------------------------------------------------------------------
-#: Cruise (trim) point, [SPEC] §1: Mach 15 at 110,000 ft, level flight.
+#: Cruise (trim) point, [YLSG13] Section II (the nominal cruising flight):
+#: Mach 15 at 110,000 ft, level flight ([MODEL], "Trim").
 CRUISE = MappingProxyType({"V": 15060.0, "h": 110_000.0})
 
-#: The paper's commands ([SPEC] §5): V = 15,180 ft/s (+120 from cruise),
+#: The paper's commands ([YLSG13] Section V): V = 15,180 ft/s (+120 from cruise),
 #: h = 112,000 ft (+2,000), raw steps at t = 0.
 DEFAULT_COMMAND = (15180.0, 112000.0)
 #: Default step of the fixed-step RK4 and of the output grid [s].
@@ -145,7 +151,8 @@ ENVELOPE = MappingProxyType({
 #: (``SINGULAR_RTOL`` is imported at the top of this module.)
 
 # --------------------------------------------------------------------------
-# The paper's design, [SPEC] §3-4 / [YLSG13] Section V
+# The paper's design, [YLSG13] Section V (the observer of eq. (15), the law
+# of eq. (18))
 # --------------------------------------------------------------------------
 #: Finite-time NDO gains lambda0, lambda1, lambda2 (eq. 15).
 NDO_LAMBDA = (3.0, 1.5, 1.1)

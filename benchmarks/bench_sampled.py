@@ -5,8 +5,7 @@ times a 150 s run of today's continuous loop (``ahvctl.simulate``: the
 Fig. 1 interconnect through ``ct.input_output_response``, RK4 at dt = 0.01
 s) and of the sampled-data loop at Ts = 0.01 s (``simulate(...,
 sample_time=0.01, observer=...)``) with each observer, and prints the
-ratios.  The issue's budget: a sampled run costs at most 1.5x a continuous
-one.
+ratios.  The budget: a sampled run costs at most 1.5x a continuous one.
 
 Run:  python benchmarks/bench_sampled.py [--repeat N] [--t-final S]
 

@@ -2,10 +2,10 @@
 
 simulate() is the reference (python-control's input_output_response over
 the scheduled interconnect, RK4 with switch splitting); simulate_batch()
-must give the same trajectories (the issue asks 1e-9 relative; on one
-machine the arithmetic is the same, so the test asks it bit for bit and
-reports the largest relative difference when not), the same failures at
-the same times with the same messages.
+must give the same trajectories (1e-9 relative would do; on one machine
+the arithmetic is the same, so the test asks it bit for bit and reports the
+largest relative difference when not), the same failures at the same times
+with the same messages.
 """
 
 from __future__ import annotations

@@ -59,7 +59,9 @@ def test_ndo_loop_has_no_linearisation():
 def test_lumped_disturbance_map():
     M = lumped_disturbance_map()
     expected = np.eye(6)
-    expected[3, 1] = -1.0                    # w4 = d4 - d2 (SPEC §2)
+    # w4 = d4 - d2: alpha' carries the whole gamma' (docs/model.md,
+    # "Equations"), so the lumped w of eq. (12) has d4 - d2 in the alpha row
+    expected[3, 1] = -1.0
     np.testing.assert_allclose(M, expected, atol=1e-12)
 
 

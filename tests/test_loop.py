@@ -27,7 +27,8 @@ from ahvctl.sim.loop import DIAGRAM, closed_loop
 from ahvctl.sim.simulate import simulate
 from ahvctl.tools.lie import SingularDecouplingError
 
-#: The paper's disturbance magnitudes (SPEC §6), one channel at a time.
+#: The paper's disturbance magnitudes (Yang et al. 2013, Section V), one
+#: channel at a time.
 PAPER_D = (-5.0, 0.001, 30.0, 0.05, 0.2, 0.5)
 
 

@@ -18,7 +18,7 @@ def _c(perturbations=None, branch="low"):
 
 
 def _c_t_spec(beta):
-    """C_T as SPEC §1 prints it."""
+    """C_T as Yang et al. 2013 print it (Section II)."""
     return 0.02576 * beta if beta < 1 else 0.0224 + 0.00336 * beta
 
 
@@ -34,7 +34,7 @@ def test_thrust_coefficient_is_the_spec_piecewise():
         assert c["cT_slope"] * b + c["cT_offset"] == pytest.approx(
             _c_t_spec(b), rel=1e-15, abs=1e-18)
     assert model.thrust_branch(0.999) == "low"
-    assert model.thrust_branch(1.0) == "high"       # beta >= 1 (SPEC §1)
+    assert model.thrust_branch(1.0) == "high"       # beta >= 1 (Section II)
     assert dict(THRUST_BRANCHES) == {"low": (0.02576, 0.0),
                                      "high": (0.00336, 0.0224)}
 
@@ -54,8 +54,8 @@ def test_generated_rhs_equals_float_formulation(cm):
 
 
 def test_hand_computed_derivatives_at_a_point():
-    """A few right-side entries recomputed from SPEC §1 by hand (constants
-    typed from the spec)."""
+    """A few right-side entries recomputed from eqs. (1)-(6) by hand (constants
+    typed from the paper)."""
     V, gam, h, a, q, b, bd = 15000.0, 0.01, 100000.0, 0.02, 0.003, 0.5, 0.1
     de, bc = 0.01, 0.4
     c = _c()
@@ -96,7 +96,8 @@ def test_structure_f_g_p_h():
 
 
 def test_perturbations_scale_constants():
-    """m = m0 (1 + D_m) etc. (SPEC §1), nominal values typed from the spec."""
+    """m = m0 (1 + D_m) etc. (Yang et al. 2013, Section II), nominal values
+    typed from the paper."""
     c0 = _c()
     assert (c0["m"], c0["mu"], c0["I_yy"], c0["rho"], c0["S"], c0["cbar"],
             c0["R_E"], c0["c_e"], c0["zeta"], c0["wn"], c0["C_Ma"]) == (

@@ -66,7 +66,8 @@ def test_plant_uses_perturbed_constants(nominal_trim):
 
 
 def test_plant_thrust_branch_follows_beta(nominal_trim):
-    """V' slope in beta drops 7.7x across beta = 1 (SPEC §1)."""
+    """V' slope in beta drops 7.7x across beta = 1 (C_T of Yang et al. 2013,
+    Section II)."""
     P = plant_system()
     x = nominal_trim.x.copy()
     u = nominal_trim.plant_input
@@ -107,7 +108,7 @@ def test_trim_balances_forces_analytically(nominal_trim):
     lhs = (L + T * np.sin(a)) / (NOMINAL["m"] * V)
     assert lhs == pytest.approx((NOMINAL["mu"] - V**2 * r) / (V * r**2), rel=1e-10)
     # q' = 0 with q = 0: C_M(alpha) + c_e (delta_e - alpha) = 0, so
-    # delta_e = alpha - C_M(alpha) / c_e (SPEC §1, typed)
+    # delta_e = alpha - C_M(alpha) / c_e (Section II of the paper, typed)
     C_M_alpha = -0.035 * a * a + 0.036617 * a + 5.3261e-6
     assert nominal_trim.inputs["delta_e"] == pytest.approx(
         a - C_M_alpha / 0.0292, rel=1e-10)

@@ -339,8 +339,8 @@ def test_implicit_estimate_tracks_the_true_lumped_disturbance():
 def test_discrete_observer_with_actuators_reads_the_input_it_acts_with():
     """With limited actuators the throttle limit passes its command straight
     through: the implicit NDO must store the beta_c applied over the
-    sample (found by review: it stored the previous sample's), and the hold
-    starts at the trim input (it started at zero)."""
+    sample (not the previous sample's), and the hold starts at the trim
+    input (not at zero)."""
     from ahvctl.blocks.actuators import ActuatorLimits
     from ahvctl.blocks.trim import trim
     r = simulate("ndobc", t_final=3.0, perturbations=-0.25, sample_time=0.02,

@@ -9,7 +9,8 @@
 #            V, gamma, h, alpha, q, beta_dot)
 #   outputs  the full state, under the state names
 #   params   D_m, D_I, D_S, D_cbar, D_rho, D_ce, D_CMa: relative
-#            perturbations of the true plant ([SPEC] §1), default 0
+#            perturbations of the true plant (Yang et al. 2013, eq. (7);
+#            docs/model.md, "Perturbations"), default 0
 # --------------------------------------------------------------------------
 
 The right side is the generated ``rhs`` of :mod:`ahvctl.model.codegen` evaluated

@@ -1,9 +1,10 @@
 """The AHV longitudinal model: the only place where the physics is written.
 
-The equations of motion of [SPEC] §1 (paper eqs. 1-6) are one pure function,
-:func:`equations_of_motion`, written with a math namespace argument so that
-the *same* lines build the sympy model (``ns=sympy``) and, for cross-checks,
-evaluate with plain floats (``ns=math``).  Everything else in ahvctl -- the
+The equations of motion of Yang et al. 2013, eqs. (1)-(6) (docs/model.md,
+"Equations") are one pure function, :func:`equations_of_motion`, written
+with a math namespace argument so that the *same* lines build the sympy
+model (``ns=sympy``) and, for cross-checks, evaluate with plain floats
+(``ns=math``).  Everything else in ahvctl -- the
 plant's right side, the observer's model term, every Lie derivative of the
 controllers -- derives from the sympy model built here (see
 :mod:`ahvctl.model.codegen`).
@@ -13,7 +14,8 @@ Model constants
 The physical constants are symbols of the model, collected in the vector
 ``c`` (order :data:`CONSTANT_NAMES`).  The true plant and the designer's
 nominal model differ only in the *values* of ``c``: the seven relative
-perturbations of [SPEC] §1 map nominal constants to perturbed ones
+perturbations of Yang et al. 2013, Section II and eq. (7) (docs/model.md,
+"Perturbations") map nominal constants to perturbed ones
 (:func:`constants_vector`).  The piecewise thrust coefficient
 
     C_T = 0.02576 beta                 if beta < 1
@@ -25,7 +27,7 @@ everything built on the model (A, B, Gamma, the observer's model) follows the
 branch that beta is on.  :func:`c_t_piecewise` is the closed form, for
 documentation and tests.
 
-Structure ([SPEC] §2, paper eqs. 11-12)::
+Structure (Yang et al. 2013, eqs. (11)-(12))::
 
     x' = f(x) + g(x) u + p w,     y = h(x) = [V, h]
 
@@ -80,7 +82,8 @@ __all__ = [
     "validate_perturbations",
 ]
 
-#: Nominal linear coefficient of C_M(alpha), scaled by (1 + D_CMa) [SPEC] §1.
+#: Nominal linear coefficient of C_M(alpha), scaled by (1 + D_CMa) (Yang et
+#: al. 2013, Section II; docs/model.md, "Equations").
 C_MA_NOMINAL = 0.036617
 
 #: Order of the model-constant vector ``c``.
@@ -107,7 +110,8 @@ def equations_of_motion(x: Sequence, u: Sequence, d: Sequence,
     d : sequence of 6
         External disturbances ``d1..d6``, added to the derivatives of
         ``V, gamma, h, alpha, q, beta_dot`` (units of those derivatives).
-        ``d2`` also enters ``alpha'`` through ``-gamma'`` ([SPEC] §1).
+        ``d2`` also enters ``alpha'`` through ``-gamma'`` (docs/model.md,
+        "Equations": gamma' inside alpha' is the whole gamma' equation).
     c : mapping
         Model constants by name (:data:`CONSTANT_NAMES`): ``m`` [slug],
         ``mu`` [ft^3/s^2], ``I_yy`` [slug ft^2], ``rho`` [slug/ft^3],
@@ -411,7 +415,8 @@ def symbolic_model() -> AHVModel:
 
 
 def c_t_piecewise():
-    """The thrust coefficient C_T(beta) in closed form ([SPEC] §1), sympy."""
+    """The thrust coefficient C_T(beta) in closed form (Yang et al. 2013,
+    Section II), sympy."""
     import sympy as sp
 
     beta = sp.Symbol("beta", real=True)
