@@ -22,7 +22,7 @@ from ahvctl.tools.interconnect import (
     python_control_checked,
     scheduled,
 )
-from ahvctl.tools.solvers import RK4
+from ahvctl.tools.solvers import RK4, failure_time
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -85,9 +85,12 @@ def test_solve_ivp_failure_text_carries_the_time():
                                      solve_ivp_kwargs={"dt": 0.01})
     msg = str(exc.value)
     assert msg.startswith("solve_ivp failed: ")
-    found = re.search(r"from t=([-+0-9.eE]+)", msg)
+    found = re.search(r"from t=([-+0-9.eE]+)", msg)     # simulate's reading
     assert found is not None
     assert 0.9 < float(found.group(1)) < 1.1
+    assert failure_time(msg) == float(found.group(1))   # RK4's own reader
+    assert failure_time("solve_ivp failed: Required step size is less "
+                        "than spacing between numbers.") is None
 
 
 # ---------------------------------------------------------------------------
