@@ -31,7 +31,7 @@ import control as ct
 import numpy as np
 
 from ..blocks.ldo import linear_observer_system
-from ..errors import LoopSpecError
+from ..errors import InputError, LoopSpecError, check_choice
 from ..sim.spec import LoopSpec
 from ..constants import (
     COMMAND_NAMES,
@@ -136,10 +136,9 @@ def _pieces(controller: str, actuators=None, sensor_lag=None) -> _Pieces:
         Dk = np.hstack([K.D[:, :7], np.zeros((2, 2))])
         return _Pieces(Ap, Bp, Cp, np.zeros((0, 0)), np.zeros((0, 9)),
                        np.zeros((2, 0)), Dk)
-    if controller != "ndobc-ldo":
-        raise ValueError(f"unknown controller {controller!r} for linear "
-                         "margins; valid: baseline, ndobc-ldo (the paper's "
-                         "NDO has no linearisation at convergence)")
+    check_choice("controller", controller, ("baseline", "ndobc-ldo"),
+                 note=" (linear margins; the paper's NDO has no "
+                 "linearisation at convergence)")
     from ..sim.loop import renamed as _renamed
     commands = ("delta_e_cmd", "beta_c_cmd")     # not the observer's u
     side = ct.interconnect(
@@ -162,9 +161,7 @@ def broken_loop(point: str, controller: str = "baseline", actuators=None,
     and sensor lag (instead of ``actuators``); other parts of a spec are
     refused by name (the linear margins are of the continuous loop with
     the baseline law or the LDO design ``controller`` names)."""
-    if point not in BREAK_POINTS + ("inputs",):
-        raise ValueError(f"unknown break point {point!r}; valid: "
-                         f"{', '.join(BREAK_POINTS)}, inputs (both)")
+    check_choice("break point", point, BREAK_POINTS + ("inputs",))
     p = _pieces(controller, *_hardware(actuators, spec))
     n_p, n_k = p.Ap.shape[0], p.Ak.shape[0]
     kind, name = (point.split(" ", 1) if " " in point else (point, ""))
@@ -277,7 +274,7 @@ def stable_gain_range(L: ct.StateSpace, k_max: float = 1e4
     """The gains (k_low, k_high) around 1 for which 1 + k L is stable,
     from the closed loop's eigenvalues (bisection to 1e-10 relative)."""
     if not _stable(_closed(L, 1.0)):
-        raise ValueError(f"{L.name}: the nominal closed loop is unstable")
+        raise InputError(f"{L.name}: the nominal closed loop is unstable")
 
     def edge(k_out):
         # the first instability from 1 towards k_out: a log-spaced scan
@@ -332,12 +329,12 @@ def loop_margins(point: str, controller: str = "baseline", actuators=None,
     # range, and its ends must be crossings (the Nyquist criterion)
     inside = gm[(gm > k_lo * (1 + 1e-4)) & (gm < k_hi * (1 - 1e-4))]
     if inside.size:
-        raise ValueError(f"{L.name}: stability_margins finds phase "
+        raise InputError(f"{L.name}: stability_margins finds phase "
                          f"crossings at gains {inside.tolist()} inside the "
                          f"stable range ({k_lo:.6g}, {k_hi:.6g})")
     for end, side in ((k_hi, above), (k_lo, below)):
         if 1e-4 < end < 1e4 and not np.any(np.isclose(side, end, rtol=1e-4)):
-            raise ValueError(f"{L.name}: the eigenvalues' margin {end:.6g} "
+            raise InputError(f"{L.name}: the eigenvalues' margin {end:.6g} "
                              "is no phase crossing of stability_margins "
                              f"({gm.tolist()})")
     pm = np.asarray(pm, dtype=float)

@@ -108,7 +108,7 @@ def converges(spec, channel, gain=1.0, delay=0.0, t_final=200.0):
     import warnings
 
     from ..blocks.trim import trim
-    from ..errors import SimulationError, SingularDecouplingError
+    from ..errors import SimulationError
     from ..sim.simulate import simulate
 
     tp = trim()
@@ -118,7 +118,7 @@ def converges(spec, channel, gain=1.0, delay=0.0, t_final=200.0):
             warnings.simplefilter("ignore")
             r = simulate(loop=perturbed_loop(spec, channel, gain, delay),
                          t_final=t_final, command=cmd)
-    except (SimulationError, SingularDecouplingError):
+    except SimulationError:         # envelope, singular or diverged
         return False
     t = r.time
     w = t_final / 4

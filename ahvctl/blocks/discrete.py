@@ -128,6 +128,7 @@ from math import copysign, sqrt
 import control as ct
 import numpy as np
 
+from ..errors import InputError, check_choice
 from ..constants import (
     DEFAULT_DT, INPUT_NAMES, NDO_L, NDO_LAMBDA, NDO_STATES, STATE_NAMES,
     W_DOT_HAT, XBAR_HAT, XBAR_INDEX, XBAR_NAMES,
@@ -261,7 +262,7 @@ def check_sample_time(sample_time, dt: float | None = None,
     if not (isinstance(sample_time, numbers.Real)
             and not isinstance(sample_time, (bool, np.bool_))
             and math.isfinite(sample_time) and sample_time > 0):
-        raise ValueError(f"sample time Ts must be a positive finite number of "
+        raise InputError(f"sample time Ts must be a positive finite number of "
                          f"seconds, got {sample_time!r}")
     Ts = float(sample_time)
     for name, span, what in (("dt", dt, "a whole multiple of the plant's "
@@ -271,7 +272,7 @@ def check_sample_time(sample_time, dt: float | None = None,
             continue
         ratio = Ts / span if name == "dt" else span / Ts
         if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
-            raise ValueError(
+            raise InputError(
                 f"sample time Ts = {Ts:g} s must be {what} ({name} = "
                 f"{span:g} s; ratio {ratio:g})")
     return Ts
@@ -306,9 +307,8 @@ def discrete_observer_system(method: str = "implicit",
     """
     Ts = check_sample_time(sample_time)
     if method not in ("implicit", "explicit"):
-        raise ValueError(f"unknown discrete observer {method!r}; valid: "
-                         "implicit, explicit (or 'continuous' in "
-                         "sampled_loop)")
+        check_choice("discrete observer", method, ("implicit", "explicit"),
+                     note=" (or 'continuous' in sampled_loop)")
     # the continuous block validates the gains and gives eq. (15)'s rhs
     cont = observer_system(ndo_lambda, ndo_L)
     params = dict(cont.params)

@@ -38,7 +38,7 @@ import control as ct
 import numpy as np
 
 from ..constants import STATE_NAMES
-from ..errors import check_choice
+from ..errors import InputError, check_choice
 from ..tools.declarations import declare_feedthrough, declare_start
 from .actuators import MEASURED
 
@@ -79,11 +79,11 @@ class SensorLag:
         else:
             taus = {n: self.tau for n in STATE_NAMES}
         if not taus:
-            raise ValueError("SensorLag.tau names no state to lag")
+            raise InputError("SensorLag.tau names no state to lag")
         for n, v in taus.items():
             if isinstance(v, bool) or not isinstance(v, (int, float)) or \
                     not (math.isfinite(v) and v > 0):
-                raise ValueError(f"SensorLag.tau[{n!r}] = {v!r} must be a "
+                raise InputError(f"SensorLag.tau[{n!r}] = {v!r} must be a "
                                  "positive finite time constant [s]")
         object.__setattr__(self, "_taus", {n: float(taus[n])
                                            for n in STATE_NAMES if n in taus})

@@ -1,9 +1,10 @@
 """The AHV longitudinal model: the only place where the physics is written.
 
-The equations of motion of [SPEC] §1 (paper eqs. 1-6) are one pure function,
-:func:`equations_of_motion`, written with a math namespace argument so that
-the *same* lines build the sympy model (``ns=sympy``) and, for cross-checks,
-evaluate with plain floats (``ns=math``).  Everything else in ahvctl -- the
+The equations of motion of Yang et al. 2013, eqs. (1)-(6) (docs/model.md,
+"Equations") are one pure function, :func:`equations_of_motion`, written
+with a math namespace argument so that the *same* lines build the sympy
+model (``ns=sympy``) and, for cross-checks, evaluate with plain floats
+(``ns=math``).  Everything else in ahvctl -- the
 plant's right side, the observer's model term, every Lie derivative of the
 controllers -- derives from the sympy model built here (see
 :mod:`ahvctl.model.codegen`).
@@ -13,7 +14,8 @@ Model constants
 The physical constants are symbols of the model, collected in the vector
 ``c`` (order :data:`CONSTANT_NAMES`).  The true plant and the designer's
 nominal model differ only in the *values* of ``c``: the seven relative
-perturbations of [SPEC] §1 map nominal constants to perturbed ones
+perturbations of Yang et al. 2013, Section II and eq. (7) (docs/model.md,
+"Perturbations") map nominal constants to perturbed ones
 (:func:`constants_vector`).  The piecewise thrust coefficient
 
     C_T = 0.02576 beta                 if beta < 1
@@ -25,7 +27,7 @@ everything built on the model (A, B, Gamma, the observer's model) follows the
 branch that beta is on.  :func:`c_t_piecewise` is the closed form, for
 documentation and tests.
 
-Structure ([SPEC] §2, paper eqs. 11-12)::
+Structure (Yang et al. 2013, eqs. (11)-(12))::
 
     x' = f(x) + g(x) u + p w,     y = h(x) = [V, h]
 
@@ -58,6 +60,7 @@ from ..constants import (
     THRUST_SWITCH_BETA,
     XBAR_INDEX,
 )
+from ..errors import InputError, check_choice, check_choices
 
 __all__ = [
     "CONSTANT_NAMES",
@@ -79,7 +82,8 @@ __all__ = [
     "validate_perturbations",
 ]
 
-#: Nominal linear coefficient of C_M(alpha), scaled by (1 + D_CMa) [SPEC] §1.
+#: Nominal linear coefficient of C_M(alpha), scaled by (1 + D_CMa) (Yang et
+#: al. 2013, Section II; docs/model.md, "Equations").
 C_MA_NOMINAL = 0.036617
 
 #: Order of the model-constant vector ``c``.
@@ -106,7 +110,8 @@ def equations_of_motion(x: Sequence, u: Sequence, d: Sequence,
     d : sequence of 6
         External disturbances ``d1..d6``, added to the derivatives of
         ``V, gamma, h, alpha, q, beta_dot`` (units of those derivatives).
-        ``d2`` also enters ``alpha'`` through ``-gamma'`` ([SPEC] §1).
+        ``d2`` also enters ``alpha'`` through ``-gamma'`` (docs/model.md,
+        "Equations": gamma' inside alpha' is the whole gamma' equation).
     c : mapping
         Model constants by name (:data:`CONSTANT_NAMES`): ``m`` [slug],
         ``mu`` [ft^3/s^2], ``I_yy`` [slug ft^2], ``rho`` [slug/ft^3],
@@ -199,18 +204,15 @@ def perturbation_dict(perturbations: Mapping[str, float] | Sequence[float]
     if perturbations is None:
         return {k: 0.0 for k in PERTURBATION_NAMES}
     if isinstance(perturbations, Mapping):
-        unknown = set(perturbations) - set(PERTURBATION_NAMES)
-        if unknown:
-            raise ValueError(
-                f"unknown perturbation(s) {sorted(unknown)}; valid names are "
-                f"{', '.join(PERTURBATION_NAMES)}")
+        if perturbations:           # {}: the nominal plant
+            check_choices("perturbation", perturbations, PERTURBATION_NAMES)
         return {k: float(perturbations.get(k, 0.0))
                 for k in PERTURBATION_NAMES}
     if np.ndim(perturbations) == 0:
         return {k: float(perturbations) for k in PERTURBATION_NAMES}
     values = list(perturbations)
     if len(values) != len(PERTURBATION_NAMES):
-        raise ValueError(
+        raise InputError(
             f"expected {len(PERTURBATION_NAMES)} perturbations "
             f"({', '.join(PERTURBATION_NAMES)}), got {len(values)}")
     return {k: float(v) for k, v in zip(PERTURBATION_NAMES, values)}
@@ -236,9 +238,9 @@ def validate_perturbations(perturbations=None, *, warn: bool = True
     deltas = perturbation_dict(perturbations)
     for name, value in deltas.items():
         if not math.isfinite(value):
-            raise ValueError(f"perturbation {name} = {value} is not finite")
+            raise InputError(f"perturbation {name} = {value} is not finite")
         if name != "D_CMa" and value <= -1.0:
-            raise ValueError(
+            raise InputError(
                 f"perturbation {name} = {value} makes its parameter "
                 f"non-positive (1 + {name} = {1 + value:g}); a relative "
                 "perturbation of a mass, inertia, area, chord, density or "
@@ -273,10 +275,8 @@ def constants_vector(perturbations=None, branch: str = "low",
         Values in the order of :data:`CONSTANT_NAMES`.
     """
     delta = validate_perturbations(perturbations, warn=warn)
-    if branch not in THRUST_BRANCHES:
-        raise ValueError(f"unknown thrust branch {branch!r}; valid: "
-                         f"{', '.join(THRUST_BRANCHES)}")
-    slope, offset = THRUST_BRANCHES[branch]
+    slope, offset = THRUST_BRANCHES[check_choice("thrust branch", branch,
+                                                 THRUST_BRANCHES)]
     values = {
         "m": nominal["m"] * (1 + delta["D_m"]),
         "mu": nominal["mu"],
@@ -415,7 +415,8 @@ def symbolic_model() -> AHVModel:
 
 
 def c_t_piecewise():
-    """The thrust coefficient C_T(beta) in closed form ([SPEC] §1), sympy."""
+    """The thrust coefficient C_T(beta) in closed form (Yang et al. 2013,
+    Section II), sympy."""
     import sympy as sp
 
     beta = sp.Symbol("beta", real=True)

@@ -50,7 +50,7 @@ from ..constants import (
     W_HAT,
 )
 from ..errors import (
-    EnvelopeError, SingularDecouplingError, UnsupportedBlockError,
+    EnvelopeError, InputError, SingularDecouplingError, UnsupportedBlockError,
 )
 from ..model.codegen import compiled
 from ..model.equations import branch_constants, envelope_bounds
@@ -246,16 +246,16 @@ def simulate_batch(scenario, controller="ndobc", perturbations=None, *,
     spec = spec_from(controller, spec, **settings)
     spec.refuse("batch engine", SUPPORTED_PARTS)
     if perturbations is None:
-        raise ValueError("perturbations: give an (n, 7) array (zeros for "
+        raise InputError("perturbations: give an (n, 7) array (zeros for "
                          "the nominal plant)")
     sc = get_scenario(scenario)
     P = np.atleast_2d(np.asarray(perturbations, dtype=float))
     if P.ndim != 2 or P.shape[1] != len(PERTURBATION_NAMES):
-        raise ValueError(f"perturbations must be an (n, 7) array, columns "
+        raise InputError(f"perturbations must be an (n, 7) array, columns "
                          f"{', '.join(PERTURBATION_NAMES)}; got shape "
                          f"{P.shape}")
     if not np.all(np.isfinite(P)):
-        raise ValueError("perturbations must be finite")
+        raise InputError("perturbations must be finite")
     tf = sc.t_final if t_final is None else t_final
     check_step(spec, dt)
     key = repr((sc, spec, float(tf), float(dt), bool(resolve_switches)))

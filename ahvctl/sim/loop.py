@@ -51,7 +51,7 @@ from ..constants import (
     COMMAND_NAMES, DEFAULT_DT, DISTURBANCE_NAMES, INPUT_NAMES, STATE_NAMES,
     W_HAT,
 )
-from ..errors import LoopSpecError
+from ..errors import InputError, LoopSpecError
 from ..tools.interconnect import scheduled
 from .spec import CONTROLLERS, OBSERVER_INPUTS, LoopSpec, spec_from
 
@@ -467,7 +467,7 @@ def loop_with_estimate_input(compensation: str = "full", perturbations=None,
         ``delta_e, beta_c``.
     """
     if compensation == "none":
-        raise ValueError("a loop with a w_hat input needs compensation "
+        raise InputError("a loop with a w_hat input needs compensation "
                          "'full' or 'naive'")
     blocks = [plant_system(perturbations, backend=backend),
               controller_system(compensation, gains, backend=backend)]

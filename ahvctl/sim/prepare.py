@@ -16,7 +16,7 @@ import numpy as np
 
 from ..blocks.observer import plant_state_of, remark3_initial_state
 from ..model.equations import thrust_switch
-from ..errors import LoopSpecError
+from ..errors import InputError, LoopSpecError
 from ..tools.declarations import start_of
 from ..constants import INPUT_NAMES, STATE_NAMES, W_HAT
 from ..blocks.actuators import COMMANDED
@@ -45,11 +45,11 @@ def time_grid(t_final: float, dt: float) -> np.ndarray:
     for name, value in (("t_final", t_final), ("dt", dt)):
         if not (isinstance(value, (int, float, np.floating))
                 and math.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be a positive finite number of "
+            raise InputError(f"{name} must be a positive finite number of "
                              f"seconds, got {value!r}")
     n = round(t_final / dt)
     if n < 1 or abs(n * dt - t_final) > 1e-9 * t_final:
-        raise ValueError(
+        raise InputError(
             f"dt = {dt:g} s does not divide the horizon t_final = "
             f"{t_final:g} s into whole steps (t_final/dt = {t_final / dt:g})")
     return np.linspace(0.0, float(t_final), n + 1)
@@ -72,7 +72,7 @@ def sample_signal(signal, T: np.ndarray, size: int, name: str) -> np.ndarray:
         if out is None or out.shape != (size, len(T)):
             first = np.asarray(signal(float(T[0])), dtype=float)
             if first.shape != (size,):
-                raise ValueError(
+                raise InputError(
                     f"{name} must give {size} values per time, got "
                     f"{first.tolist()} at t = {T[0]:g} s")
             out = np.array([signal(float(t)) for t in T], dtype=float).T
@@ -81,11 +81,11 @@ def sample_signal(signal, T: np.ndarray, size: int, name: str) -> np.ndarray:
         if out.shape == (size,):
             out = np.repeat(out[:, None], len(T), axis=1)
     if out.shape != (size, len(T)):
-        raise ValueError(f"{name} must give {size} values per time, got an "
+        raise InputError(f"{name} must give {size} values per time, got an "
                          f"array of shape {out.shape}")
     if not np.all(np.isfinite(out)):
         k = int(np.argwhere(~np.isfinite(out))[0][1])
-        raise ValueError(f"{name} is not finite at t = {T[k]:g} s: "
+        raise InputError(f"{name} is not finite at t = {T[k]:g} s: "
                          f"{out[:, k].tolist()}")
     return out
 

@@ -66,7 +66,7 @@ from ..blocks.discrete import (  # noqa: F401 - the discrete blocks, also here
 from ..constants import (
     COMMAND_NAMES, DEFAULT_COMMAND, DEFAULT_DT, DISTURBANCE_NAMES, STATE_NAMES,
 )
-from ..errors import LoopSpecError, SimulationError
+from ..errors import InputError, LoopSpecError, SimulationError, diverged
 from ..tools.declarations import feedthrough
 from ..tools.interconnect import check_internals
 from ..tools.solvers import RK4
@@ -180,7 +180,7 @@ def simulate_sampled(controller="ndobc", *, spec: LoopSpec | None = None,
     for b in breakpoints:
         k = round(float(b) / dt)
         if abs(k * dt - float(b)) > 1e-9 * max(1.0, abs(float(b))):
-            raise ValueError(f"disturbance jump at t = {b:g} s is not on the "
+            raise InputError(f"disturbance jump at t = {b:g} s is not on the "
                              f"plant's step grid (dt = {dt:g} s); the "
                              "sampled-data simulator resolves jumps only "
                              "at step boundaries")
@@ -190,7 +190,7 @@ def simulate_sampled(controller="ndobc", *, spec: LoopSpec | None = None,
         check_trim_within(spec.actuators, *nominal.u)
     x_plant = nominal.x if x0 is None else np.asarray(x0, dtype=float)
     if x_plant.shape != (7,) or not np.all(np.isfinite(x_plant)):
-        raise ValueError(f"x0 must be 7 finite plant states "
+        raise InputError(f"x0 must be 7 finite plant states "
                          f"({', '.join(STATE_NAMES)}), got {x_plant}")
     cont, disc = loop.continuous, loop.discrete
     xc = initial_state(cont, x_plant, nominal.u)
@@ -265,8 +265,7 @@ def simulate_sampled(controller="ndobc", *, spec: LoopSpec | None = None,
                     ud = np.concatenate([yc[sample_idx], yr[:, j]])
                 xd_next = disc._rhs(t, xd, ud) if disc.nstates else xd
             except (ArithmeticError, ValueError) as exc:
-                if isinstance(exc, ValueError) and \
-                        "math domain" not in str(exc):
+                if not diverged(exc, xd, ud):
                     raise       # SingularDecouplingError, bad input: as is
                 raise SimulationError(
                     f"{loop.name}: the discrete blocks failed at t = {t:.4f} s "

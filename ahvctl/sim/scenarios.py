@@ -24,15 +24,18 @@ from typing import Callable
 import numpy as np
 
 from ..constants import DEFAULT_COMMAND, DEFAULT_DT, INPUT_NAMES, STATE_NAMES
+from ..errors import check_choice
 from ..model.numeric import lumped_disturbance
 from .simulate import simulate
 
 __all__ = ["Scenario", "SCENARIOS", "get_scenario", "run_scenario",
            "paper_disturbance", "true_lumped_disturbance", "PAPER_CONTROLLERS",
-           "warm_up"]
+           "PAPER_STUDIES", "warm_up"]
 
 #: The two controllers every paper scenario compares.
 PAPER_CONTROLLERS = ("ndobc", "baseline")
+#: The paper's three studies (Section V), in figure order.
+PAPER_STUDIES = ("disturbance", "case1", "case2")
 
 
 def paper_disturbance(T) -> np.ndarray:
@@ -116,11 +119,7 @@ def get_scenario(name: str | Scenario) -> Scenario:
     """Look a scenario up by name (a Scenario is returned as it is)."""
     if isinstance(name, Scenario):
         return name
-    try:
-        return SCENARIOS[name]
-    except KeyError:
-        raise ValueError(f"unknown scenario {name!r}; valid: "
-                         f"{', '.join(SCENARIOS)}") from None
+    return SCENARIOS[check_choice("scenario", name, SCENARIOS)]
 
 
 def run_scenario(scenario: str | Scenario, controller: str = "ndobc", *,

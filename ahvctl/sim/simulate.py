@@ -20,7 +20,7 @@ import numpy as np
 from ..blocks.actuators import check_trim_within
 from ..blocks.trim import trim
 from ..constants import DEFAULT_COMMAND, DEFAULT_DT, STATE_NAMES
-from ..errors import EnvelopeError, LoopSpecError, SimulationError
+from ..errors import EnvelopeError, InputError, LoopSpecError, SimulationError
 from ..tools.solvers import RK4
 from .loop import closed_loop
 from .prepare import (
@@ -184,7 +184,7 @@ def simulate(controller="ndobc", *, spec: LoopSpec | None = None,
                                  resolve_switches and method is RK4)
     x_plant = nominal.x if x0 is None else np.asarray(x0, dtype=float)
     if x_plant.shape != (7,) or not np.all(np.isfinite(x_plant)):
-        raise ValueError(f"x0 must be 7 finite plant states "
+        raise InputError(f"x0 must be 7 finite plant states "
                          f"({', '.join(STATE_NAMES)}), got {x_plant}")
     X0 = initial_state(loop, x_plant, nominal.u)
     kwargs = dict(solve_ivp_kwargs or {})

@@ -36,7 +36,9 @@ from ..blocks.actuators import ActuatorLimits, SensorNoise
 from ..blocks.controllers import Gains
 from ..blocks.sensor_lag import SensorLag
 from ..constants import NDO_L, NDO_LAMBDA
-from ..errors import LoopSpecError, UnsupportedBlockError, check_choice
+from ..errors import (
+    LoopSpecError, LoopSpecTypeError, UnsupportedBlockError, check_choice,
+)
 
 __all__ = ["LoopSpec", "as_spec", "spec_from", "CONTROLLERS", "OBSERVER_INPUTS",
            "OBSERVERS", "SPEC_KEYWORDS"]
@@ -119,25 +121,27 @@ class LoopSpec:
         if isinstance(c, str):
             _choice("controller", c, CONTROLLERS)
         elif not _is_block(c):
-            raise LoopSpecError(
+            raise LoopSpecTypeError(
                 f"controller must be one of {', '.join(CONTROLLERS)} or a "
-                f"control.NonlinearIOSystem, got {type(c).__name__}")
+                f"control.NonlinearIOSystem, got {type(c).__name__} {c!r}",
+                "controller", "a controller name or a block")
         for attr, kind in (("gains", Gains), ("actuators", ActuatorLimits),
                            ("sensors", SensorNoise),
                            ("sensor_lag", SensorLag)):
             value = getattr(self, attr)
             if value is not None and not isinstance(value, kind):
-                raise LoopSpecError(
+                raise LoopSpecTypeError(
                     f"{attr} must be an ahvctl.{kind.__name__} or None, got "
-                    f"{type(value).__name__}")
+                    f"{type(value).__name__}", attr, kind.__name__)
         _choice("observer_input", self.observer_input, OBSERVER_INPUTS)
         for attr in ("ndo_lambda", "ndo_L"):
             value = getattr(self, attr)
             try:
                 vals = tuple(float(v) for v in value)
             except (TypeError, ValueError):
-                raise LoopSpecError(f"{attr} must be a sequence of numbers, "
-                                    f"got {value!r}") from None
+                raise LoopSpecTypeError(f"{attr} must be a sequence of "
+                                        f"numbers, got {value!r}",
+                                        attr) from None
             object.__setattr__(self, attr, vals)
         ts = self.sample_time
         if ts is not None:
@@ -160,12 +164,13 @@ class LoopSpec:
                     f"observer {o!r} is a discrete NDO: give sample_time too "
                     "(without it the loop has the continuous NDO)")
         elif o is not None and not _is_block(o):
-            raise LoopSpecError(
+            raise LoopSpecTypeError(
                 f"observer must be one of {', '.join(OBSERVERS)}, a "
-                f"control.NonlinearIOSystem or None, got {type(o).__name__}")
+                f"control.NonlinearIOSystem or None, got {type(o).__name__}",
+                "observer")
         if self.name is not None and not isinstance(self.name, str):
-            raise LoopSpecError(f"name must be a string, got "
-                                f"{type(self.name).__name__}")
+            raise LoopSpecTypeError(f"name must be a string, got "
+                                    f"{type(self.name).__name__}", "name")
 
     # -- derived facts ---------------------------------------------------
     @property
@@ -262,8 +267,8 @@ def as_spec(spec: LoopSpec | None = None, **keywords) -> LoopSpec:
         return LoopSpec(**{k: v for k, v in keywords.items()
                            if v is not None})
     if not isinstance(spec, LoopSpec):
-        raise LoopSpecError(f"spec must be an ahvctl.LoopSpec, got "
-                            f"{type(spec).__name__}")
+        raise LoopSpecTypeError(f"spec must be an ahvctl.LoopSpec, got "
+                                f"{type(spec).__name__}", "spec")
     defaults = {f.name: f.default for f in fields(LoopSpec)}
     given = [k for k, v in keywords.items()
              if v is not None and not _same(v, defaults[k])]

@@ -40,6 +40,7 @@ import numpy as np
 from ..constants import PAPER_PERTURBATION_BOUND, PERTURBATION_NAMES
 from ..errors import (
     EnvelopeError,
+    InputError,
     SimulationError,
     SingularDecouplingError,
     UnsupportedBlockError,
@@ -92,7 +93,7 @@ def box_samples(n: int, seed: int = 0, method: str = "lhs",
     from scipy.stats import qmc
 
     if not (isinstance(n, (int, np.integer)) and n >= 1):
-        raise ValueError(f"number of samples must be a positive integer, "
+        raise InputError(f"number of samples must be a positive integer, "
                          f"got {n!r}")
     d = len(PERTURBATION_NAMES)
     if method == "lhs":
@@ -100,8 +101,7 @@ def box_samples(n: int, seed: int = 0, method: str = "lhs",
     elif method == "sobol":
         sampler = qmc.Sobol(d=d, scramble=True, seed=seed)
     else:
-        raise ValueError(f"unknown sampling method {method!r}; valid: lhs, "
-                         "sobol")
+        check_choice("sampling method", method, ("lhs", "sobol"))
     return qmc.scale(sampler.random(n), -bound, bound)
 
 
@@ -150,7 +150,7 @@ def _one_run(task):
             warnings.simplefilter("ignore")     # outside-the-box warnings
             resp = run_scenario(sc, spec=spec, t_final=t_final, dt=dt,
                                 perturbations=pert)
-    except (EnvelopeError, SingularDecouplingError, SimulationError) as exc:
+    except SimulationError as exc:      # envelope, singular or diverged
         outcome = ("envelope" if isinstance(exc, EnvelopeError)
                    else "singular" if isinstance(exc, SingularDecouplingError)
                    else "diverged")
@@ -240,7 +240,7 @@ def run_sweep(deltas: np.ndarray, controllers: Sequence[str] = (
     _check_engine(engine, base)
     deltas = np.atleast_2d(np.asarray(deltas, dtype=float))
     if deltas.shape[1] != len(PERTURBATION_NAMES):
-        raise ValueError(f"samples need {len(PERTURBATION_NAMES)} columns "
+        raise InputError(f"samples need {len(PERTURBATION_NAMES)} columns "
                          f"({', '.join(PERTURBATION_NAMES)}), got "
                          f"{deltas.shape[1]}")
     for c in controllers:
