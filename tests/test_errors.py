@@ -213,12 +213,10 @@ def test_refused_values_are_input_errors(call):
 
 def test_builtin_value_and_type_errors_are_not_raised_by_ahvctl():
     """No module of ahvctl raises a bare ValueError or TypeError: each
-    refused input is a type from ahvctl.errors.  (The modules listed are
-    those whose inputs are still checked with the built-in types.)"""
+    refused input is a type from ahvctl.errors.  (The compiled kernels
+    raise nothing: numba's errors are their own.)"""
     builtin = {"ValueError", "TypeError"}
-    still_builtin = {"sim/loop.py", "sim/simulate.py", "sim/sampled.py",
-                     "sim/batch.py", "sim/prepare.py", "sim/fused.py",
-                     "blocks/kernels.py", "analysis/margins.py"}
+    still_builtin = {"sim/fused.py", "blocks/kernels.py"}
     found = []
     for path in sorted(PACKAGE.rglob("*.py")):
         rel = path.relative_to(PACKAGE).as_posix()

@@ -22,7 +22,7 @@ from ahvctl.tools.interconnect import (
     python_control_checked,
     scheduled,
 )
-from ahvctl.tools.solvers import RK4, failure_time
+from ahvctl.tools.solvers import RK4
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -67,30 +67,29 @@ def test_failed_check_names_version_and_range():
 
 
 # ---------------------------------------------------------------------------
-# the failure text that ahvctl.sim.simulate reads
+# where RK4 failed: reported as data, not read from a message
 # ---------------------------------------------------------------------------
 
-def test_solve_ivp_failure_text_carries_the_time():
-    """``simulate`` turns python-control's ``RuntimeError('solve_ivp
-    failed: <solver message>')`` into a SimulationError, reading the time
-    from RK4's ``from t=<t>``: both texts are guarded here."""
+def test_rk4_reports_where_it_failed():
+    """A failing RK4 step appends (t, t_new, message) to the ``failures``
+    option; python-control passes the message on as ``RuntimeError('solve_ivp
+    failed: <message>')``; simulate() raises its SimulationError with the
+    time from the list, parsing no text."""
     sys_ = ct.nlsys(lambda t, x, u, p: x**2, None, states=1, inputs=0,
                     outputs=1, name="blow_up")      # x = 1/(1 - t)
     T = np.linspace(0.0, 2.0, 201)
+    failures = []
     with warnings.catch_warnings(), np.errstate(over="ignore",
                                                 invalid="ignore"):
         warnings.simplefilter("ignore", RuntimeWarning)
         with pytest.raises(RuntimeError) as exc:
-            ct.input_output_response(sys_, T, 0, [1.0], solve_ivp_method=RK4,
-                                     solve_ivp_kwargs={"dt": 0.01})
-    msg = str(exc.value)
-    assert msg.startswith("solve_ivp failed: ")
-    found = re.search(r"from t=([-+0-9.eE]+)", msg)     # simulate's reading
-    assert found is not None
-    assert 0.9 < float(found.group(1)) < 1.1
-    assert failure_time(msg) == float(found.group(1))   # RK4's own reader
-    assert failure_time("solve_ivp failed: Required step size is less "
-                        "than spacing between numbers.") is None
+            ct.input_output_response(
+                sys_, T, 0, [1.0], solve_ivp_method=RK4,
+                solve_ivp_kwargs={"dt": 0.01, "failures": failures})
+    assert len(failures) == 1
+    t0, t1, message = failures[0]
+    assert 0.9 < t0 < 1.1 and t1 == pytest.approx(t0 + 0.01)
+    assert str(exc.value) == f"solve_ivp failed: {message}"
 
 
 # ---------------------------------------------------------------------------

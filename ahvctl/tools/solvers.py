@@ -32,7 +32,6 @@ costs no additional right-hand-side evaluations.
 from __future__ import annotations
 
 import cmath
-import re
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -43,24 +42,12 @@ from scipy.integrate._ivp.common import warn_extraneous
 from ..errors import InputError, diverged
 
 
-__all__ = ["DEFAULT_DT", "RK4", "failure_time"]
+__all__ = ["DEFAULT_DT", "RK4"]
 
 #: Default step size of :class:`RK4` in units of the time variable (s):
 #: The step when none is given [s] (ahvctl's run default,
 #: :data:`ahvctl.constants.DEFAULT_DT`, is the same).
 DEFAULT_DT: float = 0.01
-
-# Every failure message of RK4 names its step as "from t=<t0> to t=<t1>".
-_FAILED_STEP = re.compile(r"from t=([-+0-9.eEinfa]+) to t=")
-
-
-def failure_time(message: str) -> float | None:
-    """The start of the failed step named in an RK4 failure message (as
-    python-control passes it on, ``solve_ivp failed: <message>``), or None
-    if it names none: the reader of the format RK4 writes, beside it."""
-    found = _FAILED_STEP.search(message)
-    return float(found.group(1)) if found else None
-
 
 # A remaining interval shorter than this fraction of ``dt`` (plus a few ulps
 # of the time scale) is merged into the current step instead of producing a
