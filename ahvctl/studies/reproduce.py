@@ -63,8 +63,13 @@ __all__ = ["reproduce", "PAPER_STUDIES", "run_many", "write_metrics",
 
 def _job(scenario: str, controller: str, t_final, dt, loop_options=None):
     t0 = time.perf_counter()
-    resp = run_scenario(scenario, controller, t_final=t_final, dt=dt,
-                        **(loop_options or {}))
+    options = dict(loop_options or {})
+    spec = options.pop("spec", None)
+    if spec is not None:            # the study's loop with this controller
+        options["spec"] = spec.replace(controller=controller)
+    else:
+        options["controller"] = controller
+    resp = run_scenario(scenario, t_final=t_final, dt=dt, **options)
     return resp, time.perf_counter() - t0
 
 
@@ -182,8 +187,8 @@ def reproduce(out_dir: str | os.PathLike, *, t_final: float | None = None,
               dt: float = DEFAULT_DT, jobs: int | None = None,
               progress: Callable[[str], None] | None = print,
               dpi: int = 110, actuators=None, sensors=None,
-              resume: bool = False,
-              sampling: dict | None = None) -> list[RunMetrics]:
+              resume: bool = False, sampling: dict | None = None,
+              sensor_lag=None, spec=None) -> list[RunMetrics]:
     """Run the paper's six runs and write figures and metrics.
 
     Parameters
@@ -212,11 +217,24 @@ def reproduce(out_dir: str | os.PathLike, *, t_final: float | None = None,
         ``sample_time=`` (and ``observer=``, ``delay=``) of
         :func:`ahvctl.simulate`: run the studies on the sampled-data loop
         (default: the paper's continuous loop).
+    sensor_lag : SensorLag, optional
+        A first-order lag of the measurements.
+    spec : LoopSpec, optional
+        The loop of every run, instead of the settings above (its
+        controller is replaced by NDOBC and the baseline in turn).
 
     Returns
     -------
     list of RunMetrics
     """
+    from .records import study_spec
+
+    base = study_spec(spec, actuators=actuators, sensors=sensors,
+                      sensor_lag=sensor_lag, sampling=sampling)
+    actuators, sensors, lag = base.actuators, base.sensors, base.sensor_lag
+    if base.sampled and not sampling:
+        sampling = {"sample_time": base.sample_time,
+                    "observer": base.observer_method, "delay": base.delay}
     import matplotlib
     if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps"):
         matplotlib.use("Agg")
@@ -253,6 +271,8 @@ def reproduce(out_dir: str | os.PathLike, *, t_final: float | None = None,
         [" - limited actuators" if actuators is not None else "",
          f" - sensor noise (seed {sensors.seed})" if sensors is not None
          else "",
+         f" - sensor lag (tau {min(lag._taus.values()):g} s)" if lag
+         is not None else "",
          f" - sampled at Ts = {sampling['sample_time']:g} s "
          f"({sampling.get('observer') or 'implicit'} NDO)" if sampling
          else ""])
@@ -262,12 +282,12 @@ def reproduce(out_dir: str | os.PathLike, *, t_final: float | None = None,
                          else repr(actuators),
                          "sensors": None if sensors is None
                          else repr(sensors),
+                         **({"sensor_lag": repr(lag)} if lag else {}),
                          **({"sampling": sampling} if sampling else {})},
                  resume)
     run_many(pairs, t_final=t_final, dt=dt, jobs=jobs, progress=progress,
              on_result=on_result,
-             loop_options={"actuators": actuators, "sensors": sensors,
-                           **(sampling or {})},
+             loop_options={"spec": base},
              store=store, resume=resume)
     metrics = [run_metrics(runs[name, c], SCENARIOS[name].command,
                            scenario=name, controller=c, actuators=actuators)
