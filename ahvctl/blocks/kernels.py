@@ -42,6 +42,11 @@ XBAR_INDEX, THRUST_SWITCH = _generated.XBAR_INDEX, _generated.THRUST_SWITCH
 ENVELOPE_INDEX = _generated.ENVELOPE_INDEX
 
 
+__all__ = ["plant_rhs_k", "ndo_rhs_k", "control_law_k", "plant_rhs_to",
+           "ndo_rhs_to", "control_law_to", "elevator_rhs_to",
+           "elevator_rate_k"]
+
+
 def _jit(f):
     return f
 
@@ -141,7 +146,7 @@ def control_law_to(x, yr, w, wo, gains, weights, c_low, c_high, envelope,
     (res[0:2] written only when ok, res[3] unless outside the envelope);
     returns the status: 0 ok, 1 a state of ENVELOPE_INDEX outside
     ``envelope`` = [lo, hi, lo, hi, ...], 2 singular decoupling matrix
-    (|det| <= rtol * product of the rows' 2-norms, as
+    (``|det| <= rtol *`` the product of the rows' 2-norms, as
     ahvctl.tools.decoupling.decoupling_singular).  yr[0:2] the commands, w[wo:wo + 6]
     the disturbance estimate; ``gains``: c_i0 .. c_i(rho_i - 1) of each
     output, at CHAIN_START; ``weights``: rows (k, w_1k, w_2k) of Gamma;

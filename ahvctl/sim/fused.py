@@ -21,6 +21,12 @@ from ..blocks.kernels import (  # noqa: F401 - the generated module's names
 )
 
 
+__all__ = ["run_loop_k", "loop_signals_to", "loop_rhs_to", "lag_output_to",
+           "lag_rhs_to", "CFG_NDO", "CFG_ACT", "CFG_NOISE", "CFG_NDO_CMD",
+           "CFG_LAG", "CFG_NDO_AT", "CFG_ELEVATOR_AT", "CFG_LAG_AT", "N_CFG",
+           "ST_OK", "ST_ENVELOPE", "ST_SINGULAR", "ST_DIVERGED"]
+
+
 def _jit(f):            # in the generated module: numba.njit and its forms
     return f
 

@@ -1,0 +1,6 @@
+"""Generic tools that know nothing of the AHV: Lie derivatives and relative
+degrees, fixed-step RK4 with switches, the scheduled interconnect, what a
+block declares about itself, the study runner, atomic writes.
+"""
+
+__all__: list = []

@@ -170,6 +170,12 @@ def _home(name: str, obj, default: str) -> str:
     return default
 
 
+def _module_summary(modname: str) -> str:
+    """First line of a module's docstring."""
+    doc = ast.get_docstring(ast.parse(_module_file(modname).read_text()))
+    return (doc or "").strip().splitlines()[0] if doc else ""
+
+
 def _title(text: str) -> str:
     return f"{text}\n{'=' * len(text)}\n"
 
@@ -213,6 +219,13 @@ def module_page(modname: str) -> str:
     full = f"ahvctl.{modname}"
     mod = importlib.import_module(full)
     exported = list(getattr(mod, "__all__", []))
+    if hasattr(mod, "__path__") and not exported:      # a layer package
+        subs = [m for m in public_modules() if m.startswith(modname + ".")]
+        return "\n".join([_title(full), f".. automodule:: {full}\n",
+                          ".. rubric:: Modules\n",
+                          _summary_table([(f":mod:`ahvctl.{m}`",
+                                           _module_summary(m))
+                                          for m in subs])])
     if not exported:
         raise ExtensionError(f"{full} has no __all__: say what is public")
     order = _definition_lines(_module_file(modname))
