@@ -25,15 +25,21 @@ def run_path(store: Path, pair) -> Path:
 
 
 def save_run(path: Path, resp) -> None:
-    """Write a run (TimeResponseData) to ``path`` atomically (.npz)."""
+    """Write a run (TimeResponseData) to ``path`` atomically (.npz); the
+    temporary file is removed if writing fails."""
     tmp = path.with_suffix(".tmp.npz")
-    np.savez(tmp, time=resp.time, outputs=np.asarray(resp.outputs),
-             states=np.asarray(resp.states), inputs=np.asarray(resp.inputs),
-             output_labels=np.array(resp.output_labels),
-             state_labels=np.array(resp.state_labels),
-             input_labels=np.array(resp.input_labels),
-             sysname=np.array(resp.sysname or ""))
-    os.replace(tmp, path)
+    try:
+        np.savez(tmp, time=resp.time, outputs=np.asarray(resp.outputs),
+                 states=np.asarray(resp.states),
+                 inputs=np.asarray(resp.inputs),
+                 output_labels=np.array(resp.output_labels),
+                 state_labels=np.array(resp.state_labels),
+                 input_labels=np.array(resp.input_labels),
+                 sysname=np.array(resp.sysname or ""))
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def load_run(path: Path):

@@ -14,11 +14,12 @@ SIGTERM, queued tasks are cancelled and local workers are ended at once;
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
 import signal
-import tempfile
+
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
@@ -135,13 +136,11 @@ class RowFile:
         order (atomically).  Returns the sorted rows (as text)."""
         self.close()
         rows = sorted(self.rows, key=sort_key)
-        with tempfile.NamedTemporaryFile(
-                "w", dir=self.path.parent, delete=False, newline="",
-                suffix=".tmp") as fh:
-            w = csv.DictWriter(fh, fieldnames=self.fields)
-            w.writeheader()
-            w.writerows(rows)
-        os.replace(fh.name, self.path)
+        text = io.StringIO(newline="")
+        w = csv.DictWriter(text, fieldnames=self.fields)
+        w.writeheader()
+        w.writerows(rows)
+        write_atomic(self.path, text.getvalue())   # no temporary is left
         return rows
 
 
