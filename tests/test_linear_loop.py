@@ -87,11 +87,30 @@ def test_eq23_identities(nominal_trim):
     # C Abar^-1 D(x) = 0 relative to the size of D
     assert np.abs(Dres).max() < 1e-12 * np.abs(m["D"]).max() * 100
     assert np.abs(Rres).max() < 1e-9 * 112000.0
-    # Abar has the eq. (19) polynomials as characteristic polynomials
+    # Abar's eigenvalues are the roots of the eq. (19) polynomials, factored
+    # by hand (see test_baseline_eigenvalues_are_the_polynomial_roots)
     np.testing.assert_allclose(np.poly(m["Abar"][:3, :3]),
-                               Gains().velocity_polynomial, atol=1e-12)
+                               np.poly([-0.4, -0.5, -0.8]), atol=1e-12)
     np.testing.assert_allclose(np.poly(m["Abar"][3:, 3:]),
-                               Gains().altitude_polynomial, atol=1e-12)
+                               np.poly([-0.4, -0.5, -0.6, -0.8]), atol=1e-12)
+    assert np.all(m["Abar"][:3, 3:] == 0) and np.all(m["Abar"][3:, :3] == 0)
+
+
+def test_eq23_abar_follows_other_gains(nominal_trim):
+    """With gains of hand-factored polynomials, (s + 1)(s + 1.5)(s + 2) and
+    (s + 1)(s + 2)(s + 3)(s + 4), Abar has their roots; and they are the
+    eigenvalues of the loop linearised by finite differences (a second
+    formulation: the nonlinear law and plant, not the z-coordinates)."""
+    g = Gains(c10=3.0, c11=6.5, c12=4.5, c20=24.0, c21=50.0, c22=35.0,
+              c23=10.0)
+    A = eq23_matrices(nominal_trim.x, g)["Abar"]
+    hand = [-4, -3, -2, -2, -1.5, -1, -1]
+    np.testing.assert_allclose(np.sort(np.linalg.eigvals(A).real), hand,
+                               atol=1e-6)
+    np.testing.assert_allclose(np.linalg.eigvals(A).imag, 0, atol=1e-6)
+    lin = closed_loop_linearization("baseline", gains=g)
+    np.testing.assert_allclose(np.sort(np.linalg.eigvals(lin.A).real),
+                               np.sort(np.linalg.eigvals(A).real), atol=1e-4)
 
 
 def test_eq23_fails_for_naive_gamma(nominal_trim):

@@ -25,13 +25,25 @@ from ahvctl.tools.runner import ConfigMismatch
 
 
 def test_uniform_and_truncated_normal_samples():
-    u = sample_perturbations(20000, "uniform", 0.25, seed=1)
-    assert u.shape == (20000, 7) and np.abs(u).max() <= 0.25
-    np.testing.assert_allclose(u.std(axis=0), 0.25 / math.sqrt(3), rtol=0.02)
-    g = sample_perturbations(20000, "normal", 0.3, seed=1)
-    assert np.abs(g).max() <= 0.3
-    # sigma = B/3 truncated at 3 sigma: std = 0.9866 sigma
-    np.testing.assert_allclose(g.std(axis=0), 0.1 * 0.98658, rtol=0.02)
+    """Uniform on [-B, B]: std B / sqrt(3).  Normal with sigma = B/3
+    truncated at +-3 sigma: std = sigma sqrt(1 - 6 phi(3) / (2 Phi(3) - 1))
+    = 0.98658 sigma, 1.34 % below an untruncated normal's.  With 1e5
+    samples per column the relative error of a column's std is ~0.22 %
+    (~0.085 % pooled over the 7 columns), so the tolerances below (3.5
+    standard errors) are well under the 1.34 % that truncation makes."""
+    n = 100_000
+    u = sample_perturbations(n, "uniform", 0.25, seed=1)
+    assert u.shape == (n, 7) and np.abs(u).max() <= 0.25
+    assert np.abs(u).max() > 0.2499                  # fills the box
+    np.testing.assert_allclose(u.std(axis=0), 0.25 / math.sqrt(3), rtol=0.006)
+    g = sample_perturbations(n, "normal", 0.3, seed=1)
+    assert np.abs(g).max() <= 0.3 and np.abs(g).max() > 0.299
+    phi3 = math.exp(-4.5) / math.sqrt(2 * math.pi)
+    std = 0.1 * math.sqrt(1 - 6 * phi3 / math.erf(3 / math.sqrt(2)))
+    assert std == pytest.approx(0.1 * 0.98658, rel=1e-5)
+    np.testing.assert_allclose(g.std(), std, rtol=0.003)
+    np.testing.assert_allclose(g.std(axis=0), std, rtol=0.008)
+    assert np.abs(g.mean(axis=0)).max() < 4 * std / math.sqrt(n)
     assert np.array_equal(sample_perturbations(5, seed=7),
                           sample_perturbations(5, seed=7))
 
@@ -47,15 +59,44 @@ def test_bad_sampling(kwargs, match):
         sample_perturbations(**kwargs)
 
 
+#: The 97.5 % quantile of the standard normal, 1.959963984540054...
+Z = 1.959963984540054
+
+
+def wilson_by_hand(k, n, z=Z):
+    """The Wilson score interval written out (Wilson 1927; Agresti & Coull
+    1998, eq. 2): (p + z^2/2n -+ z sqrt(p(1 - p)/n + z^2/4n^2)) / (1 +
+    z^2/n)."""
+    p = k / n
+    centre = p + z * z / (2 * n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return ((centre - half) / (1 + z * z / n), (centre + half) / (1 + z * z / n))
+
+
 def test_wilson_interval_closed_forms():
-    z2 = 1.959963984540054 ** 2
-    assert wilson_interval(0, 40) == (0.0, pytest.approx(z2 / (40 + z2)))
-    lo, hi = wilson_interval(40, 40)
-    assert lo == pytest.approx(40 / (40 + z2)) and hi == 1.0
-    lo, hi = wilson_interval(50, 100)          # symmetric about 1/2
-    assert lo + hi == pytest.approx(1.0) and hi - lo == pytest.approx(
-        2 * 1.959963984540054 * math.sqrt(0.25 / 100 + z2 / 4e4)
-        / (1 + z2 / 100))
+    """k = 0 and k = n have closed forms, exact at the ends: [0, z^2/(n +
+    z^2)] and [n/(n + z^2), 1]; k = n/2 is symmetric about 1/2."""
+    z2 = Z ** 2
+    for n in (7, 40, 60, 401):
+        assert wilson_interval(0, n) == (0.0, pytest.approx(z2 / (n + z2),
+                                                            rel=1e-14))
+        lo, hi = wilson_interval(n, n)
+        assert lo == pytest.approx(n / (n + z2), rel=1e-14) and hi == 1.0
+    lo, hi = wilson_interval(50, 100)
+    assert lo + hi == pytest.approx(1.0, rel=1e-15) and hi - lo == \
+        pytest.approx(2 * Z * math.sqrt(0.25 / 100 + z2 / 4e4) / (1 + z2 / 100),
+                      rel=1e-14)
+    assert math.isnan(wilson_interval(0, 0)[0])
+
+
+@pytest.mark.parametrize("k, n", [(1, 3), (3, 60), (17, 40), (59, 60),
+                                  (123, 1000)])
+def test_wilson_interval_is_the_formula(k, n):
+    assert wilson_interval(k, n) == pytest.approx(wilson_by_hand(k, n),
+                                                  rel=1e-13)
+    # another confidence level: z of 99 %
+    assert wilson_interval(k, n, 0.99) == pytest.approx(
+        wilson_by_hand(k, n, 2.5758293035489004), rel=1e-13)
 
 
 def read(path):
@@ -75,7 +116,9 @@ def test_study_files_and_summary(tmp_path):
         mine = [r for r in rows if r["controller"] == c]
         k = sum(r["status"] != "ok" for r in mine)
         assert e["runs"] == 60 and e["failures"] == k
-        assert e["p_fail_95"] == list(wilson_interval(k, 60))
+        lo, hi = wilson_by_hand(k, 60)
+        assert e["p_fail_95"] == [0.0 if k == 0 else pytest.approx(lo, rel=1e-13),
+                                  pytest.approx(hi, rel=1e-13)]
         ok = [abs(float(r["end_error_h"])) for r in mine if r["status"] == "ok"]
         assert e["abs_end_error_h_quantiles"]["50"] == pytest.approx(
             float(np.median(ok)))

@@ -83,16 +83,18 @@ def sample_perturbations(n: int, distribution: str = "uniform",
                          random_state=rng)
 
 
-def wilson_interval(k: int, n: int, z: float = 1.959963984540054
+def wilson_interval(k: int, n: int, confidence_level: float = 0.95
                     ) -> tuple[float, float]:
-    """95 % Wilson score interval of a binomial proportion k/n."""
+    """Wilson score interval of a binomial proportion k/n (95 % by
+    default): scipy's ``binomtest(k, n).proportion_ci(method='wilson')``,
+    exactly 0 below for k = 0 and exactly 1 above for k = n; (nan, nan)
+    for n = 0."""
     if n <= 0:
         return (math.nan, math.nan)
-    p = k / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    from scipy.stats import binomtest
+    ci = binomtest(int(k), int(n)).proportion_ci(
+        confidence_level=confidence_level, method="wilson")
+    return (float(ci.low), float(ci.high))
 
 
 def _task(task):
