@@ -272,15 +272,43 @@ def test_bad_sampled_options():
     assert check_sample_time(0.02, 0.01, 1.0) == 0.02
 
 
-def test_discrete_controller_reuses_the_continuous_law(nominal_trim):
-    """The discrete law at a sample is the continuous block's output."""
-    from ahvctl.blocks.controllers import controller_system
-    d = discrete_controller_system("full", sample_time=0.01)
-    c = controller_system("full")
-    u = np.concatenate([nominal_trim.x + 0.001, [15180.0, 112000.0],
-                        np.linspace(-1e-3, 1e-3, 6)])
+@pytest.mark.parametrize("compensation", ["full", "naive", "none"])
+def test_discrete_law_is_eq18_at_the_sample(nominal_trim, compensation):
+    """The discrete law at a sample, against eq. (18) evaluated directly
+    (controllers.control_law, plain floats) on the sampled inputs, with
+    gains other than the defaults; with the computation delay it is the
+    next sample's held input."""
+    from ahvctl.blocks.controllers import Gains, control_law
+    g = Gains(c10=3.0, c11=6.5, c12=4.5, c20=24.0, c21=50.0, c22=35.0,
+              c23=10.0)
+    x = nominal_trim.x + np.array([20.0, 1e-3, 50.0, 2e-3, 1e-3, 0.01, 0.0])
+    yr = (15180.0, 112000.0)
+    w_hat = np.linspace(-1e-3, 1e-3, 6)
+    comp = compensation != "none"
+    u = np.concatenate([x, yr] + ([w_hat] if comp else []))
+    expected = control_law(0.0, list(x), yr, list(w_hat) if comp else None,
+                           tuple(g.as_params().values()), compensation)
+    d = discrete_controller_system(compensation, gains=g, sample_time=0.01)
     assert d.isdtime(strict=True) and d.dt == 0.01
-    np.testing.assert_array_equal(d.output(0.0, [], u), c.output(0.0, [], u))
+    np.testing.assert_allclose(d.output(0.0, [], u), expected, rtol=1e-13)
+    dd = discrete_controller_system(compensation, gains=g, sample_time=0.01,
+                                    delay=True)
+    held = [0.1, 0.2]
+    assert list(dd.output(0.0, held, u)) == held
+    np.testing.assert_allclose(dd.dynamics(0.0, held, u), expected,
+                               rtol=1e-13)
+
+
+def test_discrete_law_holds_the_trim_at_the_trim(nominal_trim):
+    """At the trim, commanded to stay there and with no disturbance
+    estimate, every error term and Lie derivative of the tracking error
+    vanishes, so the law returns the trim input (an equilibrium of the
+    loop; the trim is computed by its own solver, not by the law)."""
+    d = discrete_controller_system("full", sample_time=0.02)
+    yr = (nominal_trim.x[0], nominal_trim.x[2])
+    u = np.concatenate([nominal_trim.x, yr, np.zeros(6)])
+    np.testing.assert_allclose(d.output(0.0, [], u), nominal_trim.u,
+                               rtol=0, atol=1e-10)
 
 
 def test_cli_simulate_sampled(tmp_path, capsys):
