@@ -119,6 +119,67 @@ def test_elevator_rate_and_position_limits():
     assert np.mean(np.isclose(slope[T[1:] < 0.35], 0.5)) > 0.8
 
 
+@pytest.mark.parametrize("sign", [1.0, -1.0], ids=["up", "down"])
+def test_elevator_rate_and_position_clips_of_the_block(sign):
+    """The block's right side and outputs at chosen states, both ways
+    (P = 0.2 rad, R = 0.5 rad/s, wn = 20, zeta = 0.7): the surface's rate
+    is r clipped to [-R, R], zero against a stop when pushing outward; the
+    output is the state clipped to [-P, P]; the command is clipped to
+    [-P, P] before the second-order dynamics; r stops integrating beyond
+    +-R when still pushing outward (no windup)."""
+    P, R, wn, z = 0.2, 0.5, 20.0, 0.7
+    blk = elevator_system(ActuatorLimits(delta_e_max=P, delta_e_rate_max=R,
+                                         delta_e_wn=wn, delta_e_zeta=z))
+    s = sign
+
+    def f(delta, r, cmd):
+        return blk.dynamics(0.0, [s * delta, s * r], [s * cmd]).tolist()
+
+    def g(delta, r):
+        return blk.output(0.0, [s * delta, s * r], [0.0]).tolist()
+    # inside the limits: the linear actuator
+    assert f(0.05, 0.1, 0.1) == pytest.approx(
+        [s * 0.1, s * (wn * wn * 0.05 - 2 * z * wn * 0.1)], rel=1e-14)
+    # rate beyond the limit: the surface moves at R; r keeps integrating
+    # only when it comes back
+    assert f(0.0, 3 * R, 0.0)[0] == s * R
+    assert f(0.0, 3 * R, 0.0)[1] == pytest.approx(s * (-2 * z * wn * 3 * R))
+    assert f(0.0, 3 * R, 1.0 * P) == [s * R, 0.0]      # pushing outward
+    assert g(0.0, 3 * R) == [0.0, s * R]
+    # against the stop, pushing outward: no motion; pulling back: moves
+    assert f(P, 0.3, P)[0] == 0.0
+    assert f(P + 1e-3, 0.3, P)[0] == 0.0
+    assert f(P, -0.3, 0.0)[0] == s * -0.3
+    # the output clips the (at most one-step) overshoot into the stop
+    assert g(P + 1e-3, 0.3) == [s * P, 0.0]
+    assert g(P - 1e-3, 0.3) == [s * (P - 1e-3), s * 0.3]
+    # a command beyond the stop acts as the stop
+    assert f(0.1, 0.0, 5 * P) == f(0.1, 0.0, P)
+    assert f(0.1, 0.0, P)[1] == pytest.approx(s * wn * wn * (P - 0.1))
+
+
+@pytest.mark.parametrize("amplitude", [1.0, -1.0], ids=["up", "down"])
+def test_elevator_slews_and_stops_both_ways(amplitude):
+    """A step far beyond the stop, up or down: the surface slews at exactly
+    R = 0.5 rad/s and stops at the stop, P = 0.2 rad, on its own side."""
+    lim = ActuatorLimits(delta_e_max=0.2, delta_e_rate_max=0.5)
+    T = np.linspace(0, 2.0, 2001)
+    y, rate = step_response(lim, amplitude, T).outputs
+    s = math.copysign(1.0, amplitude)
+    assert np.all(s * y >= -1e-15) and np.all(s * y <= 0.2)
+    assert y[-1] == pytest.approx(s * 0.2, abs=1e-12)
+    slope = np.diff(y) / np.diff(T)
+    assert np.all(s * slope <= 0.5 * (1 + 1e-9))
+    assert np.all(np.abs(rate) <= 0.5)
+    # at the rate limit until it nears the stop: r leaves R once
+    # wn^2 (P - delta) < 2 zeta wn R, at delta = 0.165 rad, t ~ 0.33 s
+    assert np.allclose(slope[(T[1:] > 0.01) & (T[1:] < 0.3)], s * 0.5,
+                       rtol=1e-9)
+    # held against the stop (the rate state still pushes outward)
+    at_stop = (T >= 0.45) & (T <= 0.5)
+    assert np.all(y[at_stop] == s * 0.2) and np.all(rate[at_stop] == 0.0)
+
+
 def test_engine_limit_clips():
     blk = engine_limit_system(TIGHT)
     for cmd, expected in ((0.3, 0.3), (5.0, 0.6), (-1.0, 0.1)):
@@ -133,7 +194,20 @@ def test_sensor_block_adds_bias_and_noise():
     assert blk.output_labels == list(MEASURED)
     np.testing.assert_allclose(y, x + noise.bias_vector + blk.noise(0.37),
                                rtol=1e-15, atol=1e-14)
-    assert (y - x)[2] == pytest.approx(25.0, abs=50.0)     # 10 ft noise on h
+    # the bias is the mean error: over 4000 independent samples (one per
+    # sample_time) the mean of 10 ft noise has a standard error of 0.16 ft
+    T = np.arange(4000) * noise.sample_time
+    err = np.array([blk.output(t, [], x) for t in T]) - x
+    assert err[:, 2].mean() == pytest.approx(25.0, abs=0.8)
+    assert err[:, 2].std() == pytest.approx(10.0, rel=0.06)
+    assert err[:, 0].mean() == pytest.approx(0.0, abs=0.2)     # 2 ft/s
+    assert err[:, 0].std() == pytest.approx(2.0, rel=0.06)
+    # with every std zero the measurement is the state plus the bias
+    quiet = SensorNoise(seed=4, bias={"h": 25.0, "alpha": -0.01},
+                        std={n: 0.0 for n in STATE_NAMES})
+    y = sensor_system(quiet).output(0.37, [], x)
+    assert (y - x).tolist() == pytest.approx([0, 0, 25.0, -0.01, 0, 0, 0],
+                                             rel=1e-12, abs=1e-15)
 
 
 def test_band_limited_noise_statistics_and_reproducibility():
