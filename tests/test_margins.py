@@ -56,17 +56,91 @@ def test_every_break_point_is_consistent(table):
             assert m["delay_margin_s"] > 0
 
 
+def _loop_by_python_control(controller, j):
+    """L(s) of the loop broken at plant input j, assembled a second way:
+    the blocks wired by python-control (``ct.interconnect`` with explicit
+    connections; the broken input fed from outside, to the plant and to
+    the observer), linearised by ``ct.linearize`` (plain finite
+    differences), not by broken_loop's algebra on the scaled
+    linearisations of the blocks.  Negative-feedback convention: L = -G."""
+    import warnings
+
+    import numpy as np
+
+    from ahvctl.analysis.margins import linear_observer_system
+    from ahvctl.blocks.controllers import controller_system
+    from ahvctl.blocks.plant import plant_system
+    from ahvctl.blocks.trim import trim
+    from ahvctl.constants import INPUT_NAMES, STATE_NAMES, W_HAT, XBAR_INDEX
+    tp = trim()
+    u, other = INPUT_NAMES[j], INPUT_NAMES[1 - j]
+    blocks = [plant_system()]
+    conns = [[f"c.{n}", f"plant.{n}"] for n in STATE_NAMES]
+    conns.append([f"plant.{other}", f"c.{other}"])
+    feed = [f"plant.{u}"]
+    x0 = list(tp.x)
+    if controller == "baseline":
+        blocks.append(controller_system("none", name="c"))
+    else:
+        blocks += [controller_system("full", name="c"),
+                   linear_observer_system(name="ldo")]
+        conns += [[f"ldo.{n}", f"plant.{n}"] for n in STATE_NAMES]
+        conns += [[f"c.{n}", f"ldo.{n}"] for n in W_HAT]
+        conns.append([f"ldo.{other}", f"c.{other}"])
+        feed.append(f"ldo.{u}")
+        x0 += [0.0] * 6 + [tp.x[i] for i in XBAR_INDEX]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")      # the unused d inputs
+        G = ct.interconnect(blocks, connections=conns,
+                            inplist=[feed, "c.yr_V", "c.yr_h"],
+                            inputs=["v", "yr_V", "yr_h"],
+                            outlist=[f"c.{u}"], outputs=["u_c"])
+    lin = ct.linearize(G, x0, [tp.u[j], tp.x[0], tp.x[2]])
+    assert np.allclose(G.dynamics(0, x0, [tp.u[j], tp.x[0], tp.x[2]]), 0,
+                       atol=1e-9)                    # an equilibrium
+    return -lin[0, 0]
+
+
+@pytest.mark.parametrize("controller", ["baseline", "ndobc-ldo"])
+@pytest.mark.parametrize("j", [0, 1], ids=["delta_e", "beta_c"])
+def test_input_margins_against_python_control(table, controller, j):
+    """The margins at each plant input against python-control's own answer
+    on the loop assembled and linearised independently
+    (_loop_by_python_control): the gain margins are the phase crossings
+    next to 1 on each side (the nominal loop is stable), the phase margin
+    that of the gain crossover nearest to -180 deg, and the delay margin
+    the classical min over crossovers of (PM mod 360 deg) / omega_gc."""
+    import numpy as np
+    from ahvctl.constants import INPUT_NAMES
+    m = table[controller][f"input {INPUT_NAMES[j]}"]
+    gm, pm, _, _, wgc, _ = ct.stability_margins(
+        _loop_by_python_control(controller, j), returnall=True)
+    gm, pm, wgc = (np.asarray(a, dtype=float) for a in (gm, pm, wgc))
+    below, above = gm[(gm > 0) & (gm < 1)], gm[gm > 1]
+    lo = 20 * math.log10(below.max()) if below.size else -math.inf
+    hi = 20 * math.log10(above.min()) if above.size else math.inf
+    assert m["gain_margin_db_low"] == pytest.approx(lo, abs=1e-3)
+    assert m["gain_margin_db_high"] == pytest.approx(hi, abs=1e-3)
+    i = int(np.argmin(np.abs(pm)))
+    assert m["phase_margin_deg"] == pytest.approx(pm[i], abs=1e-3)
+    assert m["gain_crossover_rad_s"] == pytest.approx(wgc[i], rel=1e-5)
+    tau = np.radians(np.mod(pm, 360.0)) / wgc
+    assert m["delay_margin_s"] == pytest.approx(tau.min(), rel=1e-4)
+
+
 def test_known_margins_of_the_baseline(table):
+    """What the numbers say (each one checked against python-control in
+    test_input_margins_against_python_control): the elevator loop is
+    stable for any gain above ~0.4 (-8 dB) with a phase margin above the
+    45 deg guideline; the throttle loop tolerates only ~3 % more gain (the
+    inversion of the engine) and its disk margin is tiny."""
     m = table["baseline"]
-    # the elevator loop: 8 dB down, no upper limit, 62 deg, 0.52 s
-    assert m["input delta_e"]["gain_margin_db_low"] == pytest.approx(
-        -7.96, abs=0.02)
-    assert m["input delta_e"]["gain_margin_db_high"] == math.inf
-    # the throttle loop: +0.29 dB (3.4 %) destabilises the inversion of
-    # the engine; its disk margin is tiny
-    assert m["input beta_c"]["gain_margin_db_high"] == pytest.approx(
-        0.29, abs=0.01)
-    assert m["input beta_c"]["disk_margin_alpha"] < 0.05
+    de, bc = m["input delta_e"], m["input beta_c"]
+    assert -9.0 < de["gain_margin_db_low"] < -7.0
+    assert de["gain_margin_db_high"] == math.inf
+    assert de["phase_margin_deg"] > 45.0
+    assert 0.0 < bc["gain_margin_db_high"] < 0.5
+    assert bc["disk_margin_alpha"] < 0.05
 
 
 def test_simultaneous_margin_is_below_each_single_loop(table):
@@ -85,6 +159,52 @@ def test_actuator_dynamics_reduce_the_elevator_margins():
     act = loop_margins("input delta_e", actuators=ActuatorLimits())
     assert act.delay_margin_s < ideal.delay_margin_s
     assert act.gain_margin_db_high < ideal.gain_margin_db_high
+
+
+def test_bisection_on_a_synthetic_predicate():
+    """The bisection behind the simulated margins, on a monotone predicate
+    with a known edge: it returns (last good, first bad) bracketing the
+    edge, geometric means between positive ends (12 halvings of
+    log(20 / 1): a ratio of 20^(1/4096)), arithmetic while an end is 0."""
+    from ahvctl.analysis.margins import _bisect
+    seen = []
+
+    def ok(k):
+        seen.append(k)
+        return k < 3.7
+    good, bad = _bisect(ok, 1.0, 20.0, 12)
+    assert good < 3.7 <= bad
+    assert bad / good == pytest.approx(20.0 ** (1 / 4096), rel=1e-9)
+    assert seen[0] == pytest.approx(math.sqrt(20.0)) and len(seen) == 12
+    good, bad = _bisect(lambda k: k > 0.4, 1.0, 0.01, 30)    # downwards
+    assert bad <= 0.4 < good and good / bad < 1 + 1e-8
+    seen.clear()
+    good, bad = _bisect(lambda d: seen.append(d) or d < 0.8, 0.0, 2.0, 30)
+    assert seen[:2] == [1.0, 0.5]                  # from zero: arithmetic
+    assert good < 0.8 <= bad and bad - good < 1e-8
+
+
+def test_simulated_margins_on_a_synthetic_loop(monkeypatch):
+    """simulated_gain_margin / simulated_delay_margin with the simulation
+    replaced by a predicate of known edges (converges for 0.4 < k < 3.7
+    and delays below 0.8 s)."""
+    import ahvctl.analysis.margins as mg
+
+    def converges(controller, channel, gain=1.0, delay=0.0, t_final=200.0,
+                  observer_input="actual"):
+        return 0.4 < gain < 3.7 and delay < 0.8
+    monkeypatch.setattr(mg, "_converges", converges)
+    good, bad = mg.simulated_gain_margin("baseline", 0, side="high", iters=30)
+    assert good < 3.7 <= bad and bad / good < 1 + 1e-8
+    good, bad = mg.simulated_gain_margin("baseline", 0, side="low", iters=30)
+    assert bad <= 0.4 < good and good / bad < 1 + 1e-8
+    good, bad = mg.simulated_delay_margin("baseline", 0, iters=30)
+    assert good < 0.8 <= bad and bad - good < 1e-8
+    # converging at the far end: no margin found below it
+    assert mg.simulated_gain_margin("baseline", 0, k_far=3.0) == (3.0,
+                                                                  math.inf)
+    assert mg.simulated_delay_margin("baseline", 0, far=0.5) == (0.5,
+                                                                 math.inf)
 
 
 @pytest.mark.slow
