@@ -44,12 +44,49 @@ def test_altitude_residual_is_the_linear_prediction(rows, name, controller):
         assert r["max_err_h"] < 0.3     # is the NDO's discretisation bias
 
 
+def _perfect_estimate_amplitude_h():
+    """|h| of NDOBC's steady oscillation under the d2 sinusoid (amplitude
+    1e-3 at 0.2 pi rad/s) with a perfect estimate, assembled a second way:
+    plant and control law wired by ``ct.interconnect``, the estimate w_hat
+    = M d by hand (w2 = d2, w4 = d4 - d2: w_hat2 = d2, w_hat4 = -d2),
+    linearised by ``ct.linearize`` at the commanded trim, and the gain read
+    off python-control's frequency response."""
+    import warnings
+
+    import control as ct
+
+    from ahvctl.blocks.controllers import controller_system
+    from ahvctl.blocks.plant import plant_system
+    from ahvctl.blocks.trim import trim
+    from ahvctl.constants import INPUT_NAMES, STATE_NAMES
+    cmd = (15180.0, 112000.0)
+    tp = trim(*cmd)
+    est = ct.ss(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((3, 0)),
+                [[1.0], [1.0], [-1.0]], inputs=["v"],
+                outputs=["d2", "w_hat2", "w_hat4"], name="est")
+    conns = ([[f"c.{n}", f"plant.{n}"] for n in STATE_NAMES]
+             + [[f"plant.{n}", f"c.{n}"] for n in INPUT_NAMES]
+             + [["plant.d2", "est.d2"], ["c.w_hat2", "est.w_hat2"],
+                ["c.w_hat4", "est.w_hat4"]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")          # the unused inputs
+        G = ct.interconnect([plant_system(), controller_system(
+            "full", name="c"), est], connections=conns,
+            inplist=["est.v", "c.yr_V", "c.yr_h"],
+            inputs=["v", "yr_V", "yr_h"], outlist=["plant.h"], outputs=["h"])
+    lin = ct.linearize(G, tp.x, [0.0, *cmd])
+    w = 0.2 * math.pi
+    return 1e-3 * float(ct.frequency_response(lin[0, 0], [w]).magnitude[0])
+
+
 def test_the_d2_sinusoid_leaves_ndobc_its_oscillation(rows):
     """The mismatched gamma-channel sinusoid alone gives NDOBC's ~42 ft,
     as the linear loop with a perfect estimate predicts (eq. 24: Gamma
     decouples a mismatched disturbance only at zero frequency)."""
     r = rows["d2_sin", "ndobc"]
-    assert r["predicted_h"] == pytest.approx(42.2, rel=0.01)
+    by_ct = _perfect_estimate_amplitude_h()
+    assert 40.0 < by_ct < 45.0                  # the ~42 ft above
+    assert r["predicted_h"] == pytest.approx(by_ct, rel=1e-4)
     assert r["max_err_h"] == pytest.approx(r["predicted_h"], rel=0.03)
     # every other component alone leaves NDOBC below 0.3 ft, predicted ~0
     for name in COMPONENTS:

@@ -363,6 +363,40 @@ def test_observer_at_remark3_start_is_the_nominal_model(backend):
 # The paper's claims on the full 150 s horizon
 # --------------------------------------------------------------------------
 
+def _linear_window(kind):
+    """The 130-150 s :class:`~ahvctl.studies.reproduce.Window` of the loop
+    linearised at the commanded trim ('baseline', or 'ndobc-open' fed the
+    perfect estimate w_hat = M d), driven from rest by the paper's
+    disturbance over 0-150 s (``ct.forced_response``): the deviations from
+    trim are the errors (the commanded step's transient, which is not
+    simulated here, has decayed by 130 s: the slowest pole is -0.4)."""
+    import control as ct
+
+    from ahvctl.analysis.linear import (
+        closed_loop_linearization,
+        lumped_disturbance_map,
+    )
+    from ahvctl.blocks.trim import trim
+    from ahvctl.constants import DISTURBANCE_NAMES
+    from ahvctl.sim.scenarios import SCENARIOS, paper_disturbance
+    from ahvctl.studies.reproduce import Window
+    tp = trim(*SCENARIOS["disturbance"].command)
+    lin = closed_loop_linearization(kind, tp)
+    di = [lin.input_labels.index(n) for n in DISTURBANCE_NAMES]
+    B, D = lin.B[:, di], lin.D[:, di]
+    if kind != "baseline":
+        from ahvctl.constants import W_HAT
+        wi = [lin.input_labels.index(n) for n in W_HAT]
+        M = lumped_disturbance_map(tp)
+        B, D = B + lin.B[:, wi] @ M, D + lin.D[:, wi] @ M
+    rows = [lin.output_labels.index(n) for n in ("V", "h")]
+    T = np.arange(15001) * 0.01
+    y = ct.forced_response(ct.ss(lin.A, B, lin.C[rows], D[rows]), T,
+                           paper_disturbance(T)).outputs
+    sel = T >= 130.0 - 1e-9
+    return Window.of(y[0, sel], y[1, sel])
+
+
 @pytest.mark.slow
 def test_full_horizon_claims_and_offsets():
     """The six 150 s runs (~6 s on two cores): every verdict holds, and the
@@ -387,12 +421,24 @@ def test_full_horizon_claims_and_offsets():
         ["holds"] * 6
     assert "milder" in verdicts[3]                  # case I: only in h
     assert "differs for 'tend to be unstable'" in verdicts[5]
-    # offset and oscillation separately (130-150 s): the baseline's
-    # ~+2430 ft offset with ~+-98 ft oscillation, ~2.3x NDOBC's in h and
-    # ~12x in V
+    # offset and oscillation separately (130-150 s) in h: the linearised
+    # loops driven by the whole disturbance history (python-control's
+    # forced_response; NDOBC with a perfect estimate w_hat = M d) predict
+    # the baseline's ~+2420 ft offset and ~+-97 ft oscillation, and
+    # NDOBC's ~+-42 ft (the estimate's error adds little in h)
     en, eb = m.sinusoid
-    assert 2300 < eb.offset_h < 2550 and 90 < eb.osc_h < 105
-    assert 2.0 < eb.osc_h / en.osc_h < 2.6 and 10 < eb.osc_V / en.osc_V < 14
+    lin_b, lin_n = _linear_window("baseline"), _linear_window("ndobc-open")
+    assert eb.offset_h == pytest.approx(lin_b.offset_h, rel=0.01)
+    assert eb.osc_h == pytest.approx(lin_b.osc_h, rel=0.03)
+    assert en.osc_h == pytest.approx(lin_n.osc_h, rel=0.01)
+    assert abs(en.offset_h) < 1e-3 * abs(eb.offset_h)
+    # in V the linear loops predict neither (the baseline's V under the
+    # large d1, d3 is nonlinear: -26 ft/s predicted, -51 run; NDOBC's V
+    # oscillation is the estimate's lag on the sinusoids, absent from the
+    # perfect-estimate model): the ratio of the oscillations, ~12x in the
+    # claims' table (docs/reproduction.md), is the runs' own number, a
+    # regression bound
+    assert 10 < eb.osc_V / en.osc_V < 14
     # Fig. 2, 90-100 s: the baseline sits at the offset that the loop
     # linearised at the commanded point predicts for d = (-5, 0, 30, 0, 0,
     # 0.5) (nonlinearity: 1.1 % in V, 0.06 % in h)
