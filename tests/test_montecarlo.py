@@ -157,36 +157,50 @@ def test_refuses_to_mix_studies(tmp_path):
                  "--out", str(tmp_path)]) == 1
 
 
+def _group_gone(pgid, grace=10.0):
+    """No process of the group is left (the runner SIGKILLs and joins its
+    workers before exiting; ``grace`` lets the kernel finish tearing down
+    a killed process on a loaded machine)."""
+    deadline = time.monotonic() + grace
+    while True:
+        out = subprocess.run(["pgrep", "-g", str(pgid)], capture_output=True)
+        if out.stdout.strip() == b"":
+            return True
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.1)
+
+
 def test_interrupted_and_resumed_equals_uninterrupted(tmp_path):
-    """SIGINT mid-study: exit 130 within 5 s, no worker left, every
-    finished row on disk; --resume then gives the uninterrupted file."""
+    """SIGINT mid-study (200 samples x 2 controllers, 20 s horizons; some
+    baseline runs fail, so failure rows are resumed too): exit status 130,
+    no worker left, every finished row on disk; --resume then gives the
+    uninterrupted file.  How fast the stop is: benchmarks/bench_stop.py."""
     args = [sys.executable, "-m", "ahvctl.cli", "montecarlo", "--samples",
-            "400", "--t-final", "40", "--seed", "2", "--jobs", "2",
+            "200", "--t-final", "20", "--seed", "2", "--jobs", "2",
             "--controllers", "ndobc,baseline"]
     whole, part = tmp_path / "whole", tmp_path / "part"
     env = dict(os.environ, MPLBACKEND="Agg")
     subprocess.run(args + ["--out", str(whole)], check=True, env=env,
                    capture_output=True, timeout=600)
+    assert any(r["status"] != "ok" for r in read(whole / "montecarlo.csv"))
     proc = subprocess.Popen(args + ["--out", str(part)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             start_new_session=True)
     csv_path = part / "montecarlo.csv"
-    deadline = time.time() + 120
+    deadline = time.time() + 120            # against a hang, not a timing
     while time.time() < deadline:
         if csv_path.exists() and csv_path.read_text().count("\n") > 40:
             break
+        assert proc.poll() is None, "the study ended before it was stopped"
         time.sleep(0.05)
-    t0 = time.time()
     os.killpg(proc.pid, signal.SIGINT)         # Ctrl-C: the process group
-    _, err = proc.communicate(timeout=30)
-    assert time.time() - t0 < 5
+    _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err.decode()[-500:]
     assert b"--resume" in err
     rows = read(csv_path)
-    assert 0 < len(rows) < 800
-    # nobody of the study is left running
-    out = subprocess.run(["pgrep", "-g", str(proc.pid)], capture_output=True)
-    assert out.stdout.strip() == b""
+    assert 0 < len(rows) < 400
+    assert _group_gone(proc.pid)            # nobody of the study is left
     subprocess.run(args + ["--out", str(part), "--resume"], check=True,
                    env=env, capture_output=True, timeout=600)
     assert (part / "montecarlo.csv").read_text() == \

@@ -1,5 +1,11 @@
 """Long studies stop cleanly and lose nothing (SIGINT, SIGTERM, a dead
-worker, --resume), tried on a real `ahvctl sweep` in a subprocess."""
+worker, --resume), tried on a real `ahvctl sweep` in a subprocess.
+
+What is asserted is the outcome (exit status, every finished row on disk,
+no process of the study left, the resumed file equal to the
+uninterrupted one), not how fast the stop is: that is timed by
+benchmarks/bench_stop.py.  The studies are small (12 samples x 2
+controllers, 20 s horizons) but stop mid-way with runs left (checked)."""
 
 from __future__ import annotations
 
@@ -15,9 +21,12 @@ import pytest
 from ahvctl.cli import main
 
 ENV = dict(os.environ, MPLBACKEND="Agg")
-BASE = [sys.executable, "-m", "ahvctl.cli", "sweep", "--samples", "24",
-        "--seed", "3", "--t-final", "30", "--controllers", "ndobc,baseline",
-        "--jobs", "2"]
+#: The sweep's size and horizon, shared by the refusals below.
+SAMPLES, T_FINAL = "12", "20"
+RUNS = 2 * int(SAMPLES)
+BASE = [sys.executable, "-m", "ahvctl.cli", "sweep", "--samples", SAMPLES,
+        "--seed", "3", "--t-final", T_FINAL, "--controllers",
+        "ndobc,baseline", "--jobs", "2"]
 
 
 def rows_of(path):
@@ -35,9 +44,20 @@ def wait_for_rows(path, n, proc, timeout=120):
     raise AssertionError("no rows appeared")
 
 
-def no_process_left(pgid):
-    out = subprocess.run(["pgrep", "-g", str(pgid)], capture_output=True)
-    return out.stdout.strip() == b""
+def no_process_left(pgid, grace=10.0):
+    """No process of the group is left once the command has exited.  The
+    runner kills its workers with SIGKILL and joins them before exiting;
+    ``grace`` only allows the kernel to finish tearing down a killed
+    process on a loaded machine (a worker that went on computing would
+    still be there)."""
+    deadline = time.monotonic() + grace
+    while True:
+        out = subprocess.run(["pgrep", "-g", str(pgid)], capture_output=True)
+        if out.stdout.strip() == b"":
+            return True
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.1)
 
 
 @pytest.fixture(scope="module")
@@ -59,19 +79,16 @@ def test_stop_and_resume(whole, tmp_path, signum, status):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             start_new_session=True)
     wait_for_rows(part / "sweep.csv", 5, proc)
-    t0 = time.time()
     if signum == signal.SIGINT:
         os.killpg(proc.pid, signum)       # Ctrl-C reaches the whole group
     else:
         proc.send_signal(signum)          # SIGTERM to the command only
-    _, err = proc.communicate(timeout=30)
-    assert time.time() - t0 < 5
+    _, err = proc.communicate(timeout=120)
     assert proc.returncode == status, err.decode()[-400:]
     assert b"--resume" in err and str(part).encode() in err
-    time.sleep(0.5)
     assert no_process_left(proc.pid)
     kept = rows_of(part / "sweep.csv")
-    assert 0 < len(kept) < 48
+    assert 0 < len(kept) < RUNS
     assert all(r["outcome"] and r["message"] is not None for r in kept)
     for r in kept:                 # a row on disk has its trace on disk
         if r["outcome"] == "ok":
@@ -99,7 +116,7 @@ def test_a_dead_worker_costs_nothing(whole, tmp_path):
     _, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err.decode()[-400:]
     rows = rows_of(part / "sweep.csv")
-    assert len(rows) == 48 and all(r["outcome"] != "worker_lost"
+    assert len(rows) == RUNS and all(r["outcome"] != "worker_lost"
                                    for r in rows)
     assert (part / "sweep.csv").read_text() == \
         (whole / "sweep.csv").read_text()
@@ -107,19 +124,20 @@ def test_a_dead_worker_costs_nothing(whole, tmp_path):
 
 def test_refuses_another_configuration_and_overwriting(whole, tmp_path):
     out = str(whole)
-    assert main(["sweep", "--samples", "24", "--seed", "4", "--t-final",
-                 "30", "--controllers", "ndobc,baseline", "--resume",
+    assert main(["sweep", "--samples", SAMPLES, "--seed", "4", "--t-final",
+                 T_FINAL, "--controllers", "ndobc,baseline", "--resume",
                  "--out", out]) == 1
-    assert main(["sweep", "--samples", "24", "--seed", "3", "--t-final",
-                 "30", "--controllers", "ndobc,baseline", "--out", out]) == 1
+    assert main(["sweep", "--samples", SAMPLES, "--seed", "3", "--t-final",
+                 T_FINAL, "--controllers", "ndobc,baseline", "--out",
+                 out]) == 1
 
 
 def test_refusals_name_the_difference(whole, capsys):
-    main(["sweep", "--samples", "24", "--seed", "4", "--t-final", "30",
+    main(["sweep", "--samples", SAMPLES, "--seed", "4", "--t-final", T_FINAL,
           "--controllers", "ndobc,baseline", "--resume", "--out", str(whole)])
     err = capsys.readouterr().err
     assert "seed: recorded 3, now 4" in err
-    main(["sweep", "--samples", "24", "--seed", "3", "--t-final", "30",
+    main(["sweep", "--samples", SAMPLES, "--seed", "3", "--t-final", T_FINAL,
           "--controllers", "ndobc,baseline", "--out", str(whole)])
     assert "exists and is not empty" in capsys.readouterr().err
 
@@ -137,8 +155,9 @@ def test_plots_from_the_files_alone(whole, tmp_path):
 
 @pytest.mark.slow
 def test_reproduce_stops_and_resumes(tmp_path):
+    """Six 30 s runs on two workers: stopped after the first finishes."""
     args = [sys.executable, "-m", "ahvctl.cli", "reproduce", "--t-final",
-            "60", "--jobs", "2"]
+            "30", "--jobs", "2"]
     whole, part = tmp_path / "whole", tmp_path / "part"
     subprocess.run(args + ["--out", str(whole)], check=True, env=ENV,
                    capture_output=True, timeout=600)
@@ -150,11 +169,10 @@ def test_reproduce_stops_and_resumes(tmp_path):
         assert time.time() < deadline and proc.poll() is None
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=30)
+    _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err.decode()[-400:]
     kept = list((part / "runs").glob("*_*.npz"))
     assert 1 <= len(kept) < 6
-    time.sleep(0.5)
     assert no_process_left(proc.pid)
     subprocess.run(args + ["--out", str(part), "--resume"], check=True,
                    env=ENV, capture_output=True, timeout=600)
@@ -163,7 +181,7 @@ def test_reproduce_stops_and_resumes(tmp_path):
     assert (part / "claims.md").read_text() == \
         (whole / "claims.md").read_text()
     # another horizon is refused on resume
-    assert main(["reproduce", "--t-final", "30", "--resume", "--out",
+    assert main(["reproduce", "--t-final", "20", "--resume", "--out",
                  str(part)]) == 1
 
 
