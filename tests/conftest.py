@@ -1,4 +1,5 @@
-"""Shared fixtures: the nominal trim and the generated model functions."""
+"""Shared fixtures: the nominal trim and the generated model functions;
+the scheduling of the tests over pytest-xdist's workers."""
 
 from __future__ import annotations
 
@@ -18,3 +19,38 @@ def nominal_trim():
 def cm():
     from ahvctl.model.codegen import compiled
     return compiled()
+
+
+def _shares_module_fixture(item) -> bool:
+    info = getattr(item, "_fixtureinfo", None)
+    defs = getattr(info, "name2fixturedefs", {}) or {}
+    return any(d and d[-1].scope in ("module", "class", "package")
+               for d in defs.values())
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Under xdist (``-n``, ``--dist loadgroup``): the tests of a module
+    that share a module-scoped fixture (a set of runs, the margins table)
+    form one group, run by one worker, so the fixture is computed once;
+    and the work units holding a ``slow`` test are handed out first, so
+    that no long test starts last while the other worker idles.  A serial
+    run keeps the file order."""
+    if not hasattr(config, "workerinput"):      # not an xdist worker
+        return
+    unit = {}
+    for item in items:
+        if _shares_module_fixture(item):
+            name = f"shared:{item.module.__name__}"
+            item.add_marker(pytest.mark.xdist_group(name))
+            unit[item.nodeid] = name
+        else:
+            unit[item.nodeid] = item.nodeid
+    slow = {unit[i.nodeid] for i in items if i.get_closest_marker("slow")}
+    first = {}
+    for k, item in enumerate(items):
+        first.setdefault(unit[item.nodeid], k)
+    order = {item.nodeid: (unit[item.nodeid] not in slow,
+                           first[unit[item.nodeid]], k)
+             for k, item in enumerate(items)}
+    items.sort(key=lambda i: order[i.nodeid])

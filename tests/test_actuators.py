@@ -288,18 +288,18 @@ def test_tight_limits_hold_in_the_loop():
 
 
 @pytest.mark.slow
-def test_default_limits_hold_over_the_paper_studies():
+@pytest.mark.parametrize("c", ["ndobc", "baseline"])
+@pytest.mark.parametrize("name", ["disturbance", "case1", "case2"])
+def test_default_limits_hold_over_the_paper_studies(name, c):
     lim = ActuatorLimits()
-    for name in ("disturbance", "case1", "case2"):
-        for c in ("ndobc", "baseline"):
-            r = run_scenario(name, c, actuators=lim)
-            de, bc = r.outputs["delta_e"], r.outputs["beta_c"]
-            assert np.abs(de).max() <= lim.delta_e_max, (name, c)
-            assert np.abs(np.diff(de) / np.diff(r.time)).max() <= \
-                lim.delta_e_rate_max * (1 + 1e-9), (name, c)
-            assert lim.beta_c_min <= bc.min() and bc.max() <= lim.beta_c_max
-            if name == "case2":       # beta_c = 2.28 asked for, 2 given
-                assert r.outputs["beta_c_cmd"].max() > lim.beta_c_max
+    r = run_scenario(name, c, actuators=lim)
+    de, bc = r.outputs["delta_e"], r.outputs["beta_c"]
+    assert np.abs(de).max() <= lim.delta_e_max
+    assert np.abs(np.diff(de) / np.diff(r.time)).max() <= \
+        lim.delta_e_rate_max * (1 + 1e-9)
+    assert lim.beta_c_min <= bc.min() and bc.max() <= lim.beta_c_max
+    if name == "case2":       # beta_c = 2.28 asked for, 2 given
+        assert r.outputs["beta_c_cmd"].max() > lim.beta_c_max
 
 
 def test_observer_input_wiring():

@@ -19,6 +19,7 @@ SHORT = {"fig1_loop.py": ["--t-final", "10"],
                                        "--out", "."]}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("script", sorted(p.name for p in EXAMPLES.glob("*.py")))
 def test_example_runs(script, tmp_path):
     env = dict(os.environ, AHVCTL_TEST_EXAMPLES="1", MPLBACKEND="Agg")

@@ -4,6 +4,7 @@ and the nonlinear loop's simulated margins against the linear ones."""
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 
@@ -207,22 +208,43 @@ def test_simulated_margins_on_a_synthetic_loop(monkeypatch):
                                                                  math.inf)
 
 
+@functools.cache
+def _baseline_margin(point, key):
+    return loop_margins(point).as_dict()[key]
+
+
+def _k_lo():
+    return _baseline_margin("input delta_e", "stable_gain_range")[0]
+
+
+def _k_hi():
+    return _baseline_margin("input beta_c", "stable_gain_range")[1]
+
+
+def _tau():
+    return _baseline_margin("input delta_e", "delay_margin_s")
+
+
 @pytest.mark.slow
-def test_simulated_margins_of_the_baseline_agree_with_the_linear(table):
+@pytest.mark.parametrize("channel, gain, delay, converges", [
+    (0, lambda: 1.05 * _k_lo(), lambda: 0.0, True),
+    (0, lambda: 0.95 * _k_lo(), lambda: 0.0, False),
+    (1, lambda: 1 + 0.9 * (_k_hi() - 1), lambda: 0.0, True),
+    (1, lambda: 1 + 1.1 * (_k_hi() - 1) + 0.02, lambda: 0.0, False),
+    (0, lambda: 1.0, lambda: 0.95 * _tau(), True),
+    (0, lambda: 1.0, lambda: 1.05 * _tau(), False),
+], ids=["delta_e-gain-inside", "delta_e-gain-outside", "beta_c-gain-inside",
+        "beta_c-gain-outside", "delta_e-delay-inside",
+        "delta_e-delay-outside"])
+def test_simulated_margins_of_the_baseline_agree_with_the_linear(
+        channel, gain, delay, converges):
     """The nonlinear loop with a gain (or a delay) on one input converges
-    just inside the linear margin and not just outside it."""
-    m = table["baseline"]
-    k_lo = m["input delta_e"]["stable_gain_range"][0]
-    assert _converges("baseline", 0, 1.05 * k_lo)
-    assert not _converges("baseline", 0, 0.95 * k_lo)
-    k_hi = m["input beta_c"]["stable_gain_range"][1]
-    assert _converges("baseline", 1, 1 + 0.9 * (k_hi - 1))
-    assert not _converges("baseline", 1, 1 + 1.1 * (k_hi - 1) + 0.02)
-    tau = m["input delta_e"]["delay_margin_s"]
-    assert _converges("baseline", 0, 1.0, 0.95 * tau)
-    assert not _converges("baseline", 0, 1.0, 1.05 * tau)
+    just inside the linear margin and not just outside it (one 200 s run
+    each)."""
+    assert _converges("baseline", channel, gain(), delay()) is converges
 
 
+@pytest.mark.slow
 def test_cli_json_and_plot(tmp_path, capsys):
     png = tmp_path / "nichols.png"
     assert main(["margins", "--controller", "baseline", "--json", "--plot",

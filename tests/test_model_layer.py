@@ -150,6 +150,7 @@ def test_kernels_module_runs_as_plain_python(nominal_trim):
             mod.control_law_k(*args).tolist()
 
 
+@pytest.mark.slow
 def test_import_does_no_work_and_survives_OO(tmp_path):
     """`import ahvctl` generates no code (an empty cache stays empty) and
     works with docstrings stripped."""

@@ -171,6 +171,7 @@ def _group_gone(pgid, grace=10.0):
         time.sleep(0.1)
 
 
+@pytest.mark.slow
 def test_interrupted_and_resumed_equals_uninterrupted(tmp_path):
     """SIGINT mid-study (200 samples x 2 controllers, 20 s horizons; some
     baseline runs fail, so failure rows are resumed too): exit status 130,

@@ -101,6 +101,7 @@ def _same(a, b):
                zip(a.values(), b.values())) and a.keys() == b.keys()
 
 
+@pytest.mark.slow
 def test_dask_cluster_equals_local():
     distributed = pytest.importorskip("dask.distributed")
     deltas = box_samples(3, seed=1)
