@@ -18,6 +18,17 @@ def run(*args):
                           check=False)
 
 
+def run_main(args, capsys):
+    """(exit status, stderr) of ``main(args)`` in this process: the code
+    ``python -m ahvctl.cli`` runs (argparse's errors exit via SystemExit;
+    an exception escaping main fails the test, as a traceback would)."""
+    try:
+        status = main(list(args))
+    except SystemExit as exc:
+        status = exc.code
+    return status, capsys.readouterr().err
+
+
 def test_trim_json(capsys):
     assert main(["trim", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -53,8 +64,21 @@ def test_linearize_json(capsys):
     (["trim", "--V", "1e9"], "outside the model's envelope"),
     (["frobnicate"], "invalid choice"),
 ])
-def test_bad_arguments_one_line_nonzero(args, match):
+def test_bad_arguments_one_line_nonzero(args, match, capsys):
+    status, err = run_main(args, capsys)
+    assert status not in (0, None)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and match in lines[0], err
+
+
+@pytest.mark.parametrize("args, status, match", [
+    (["trim", "--V", "abc"], 2, "not a number"),
+    (["trim", "--V", "1e9"], 1, "outside the model's envelope"),
+])
+def test_the_module_entry_point(args, status, match):
+    """``python -m ahvctl.cli`` in a subprocess: its exit status and a
+    one-line error, for an argparse error and for an error of a command."""
     res = run(*args)
-    assert res.returncode != 0
+    assert res.returncode == status
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and match in lines[0], res.stderr

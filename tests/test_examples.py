@@ -19,8 +19,14 @@ SHORT = {"fig1_loop.py": ["--t-final", "10"],
                                        "--out", "."]}
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("script", sorted(p.name for p in EXAMPLES.glob("*.py")))
+#: Examples of more than ~5 s (marked slow: left out of the default run).
+SLOW = {"nonlinear_margins.py", "custom_observer.py", "case2_investigation.py",
+        "implementation_effects.py"}
+
+
+@pytest.mark.parametrize("script", [
+    pytest.param(name, marks=pytest.mark.slow) if name in SLOW else name
+    for name in sorted(p.name for p in EXAMPLES.glob("*.py"))])
 def test_example_runs(script, tmp_path):
     env = dict(os.environ, AHVCTL_TEST_EXAMPLES="1", MPLBACKEND="Agg")
     args = list(SHORT.get(script, []))

@@ -18,8 +18,14 @@ def test_there_are_five_lessons():
     assert [p.name[:2] for p in NOTEBOOKS] == ["01", "02", "03", "04", "05"]
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+#: Lessons of more than ~5 s (marked slow: left out of the default run).
+SLOW = {"03_design_your_gains", "04_swap_observer_and_margins",
+        "05_digital_implementation"}
+
+
+@pytest.mark.parametrize("path", [
+    pytest.param(p, marks=pytest.mark.slow) if p.stem in SLOW else p
+    for p in NOTEBOOKS], ids=lambda p: p.stem)
 def test_notebook_runs(path, monkeypatch):
     monkeypatch.setenv("MPLBACKEND", "Agg")
     nb = jupytext.read(path)

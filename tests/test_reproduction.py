@@ -13,8 +13,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import subprocess
-import sys
 
 import control as ct
 import numpy as np
@@ -487,13 +485,17 @@ def test_cli_reproduce_short(tmp_path, capsys):
     (["reproduce", "--out", "x", "--dt", "-1"], "must be positive"),
     (["reproduce"], "--out"),
 ])
-def test_cli_errors(args, match):
-    res = subprocess.run([sys.executable, "-m", "ahvctl.cli", *args],
-                         capture_output=True, text=True, timeout=120,
-                         check=False)
-    assert res.returncode != 0
-    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and match in lines[0], res.stderr
+def test_cli_errors(args, match, capsys):
+    """In this process (tests/test_cli.py runs the module entry point in a
+    subprocess): a nonzero status and a one-line error."""
+    try:
+        status = main(args)
+    except SystemExit as exc:           # argparse's errors
+        status = exc.code
+    assert status not in (0, None)
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and match in lines[0], err
 
 
 def test_a_baseline_that_tracks_is_not_a_claim_that_holds():

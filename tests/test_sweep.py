@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import csv
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -144,10 +142,15 @@ def test_cli_sweep(tmp_path, capsys):
     (["sweep", "--corners", "--scenario", "case1", "--out", "x"],
      "invalid choice: 'case1'"),
 ])
-def test_cli_sweep_errors(args, match, tmp_path):
-    res = subprocess.run([sys.executable, "-m", "ahvctl.cli", *args],
-                         capture_output=True, text=True, timeout=120,
-                         check=False, cwd=tmp_path)
-    assert res.returncode != 0
-    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and match in lines[0], res.stderr
+def test_cli_sweep_errors(args, match, tmp_path, monkeypatch, capsys):
+    """In this process (tests/test_cli.py runs the module entry point in a
+    subprocess): a nonzero status and a one-line error."""
+    monkeypatch.chdir(tmp_path)
+    try:
+        status = main(args)
+    except SystemExit as exc:           # argparse's errors
+        status = exc.code
+    assert status not in (0, None)
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and match in lines[0], err
