@@ -25,13 +25,25 @@ from ahvctl.tools.runner import ConfigMismatch
 
 
 def test_uniform_and_truncated_normal_samples():
-    u = sample_perturbations(20000, "uniform", 0.25, seed=1)
-    assert u.shape == (20000, 7) and np.abs(u).max() <= 0.25
-    np.testing.assert_allclose(u.std(axis=0), 0.25 / math.sqrt(3), rtol=0.02)
-    g = sample_perturbations(20000, "normal", 0.3, seed=1)
-    assert np.abs(g).max() <= 0.3
-    # sigma = B/3 truncated at 3 sigma: std = 0.9866 sigma
-    np.testing.assert_allclose(g.std(axis=0), 0.1 * 0.98658, rtol=0.02)
+    """Uniform on [-B, B]: std B / sqrt(3).  Normal with sigma = B/3
+    truncated at +-3 sigma: std = sigma sqrt(1 - 6 phi(3) / (2 Phi(3) - 1))
+    = 0.98658 sigma, 1.34 % below an untruncated normal's.  With 1e5
+    samples per column the relative error of a column's std is ~0.22 %
+    (~0.085 % pooled over the 7 columns), so the tolerances below (3.5
+    standard errors) are well under the 1.34 % that truncation makes."""
+    n = 100_000
+    u = sample_perturbations(n, "uniform", 0.25, seed=1)
+    assert u.shape == (n, 7) and np.abs(u).max() <= 0.25
+    assert np.abs(u).max() > 0.2499                  # fills the box
+    np.testing.assert_allclose(u.std(axis=0), 0.25 / math.sqrt(3), rtol=0.006)
+    g = sample_perturbations(n, "normal", 0.3, seed=1)
+    assert np.abs(g).max() <= 0.3 and np.abs(g).max() > 0.299
+    phi3 = math.exp(-4.5) / math.sqrt(2 * math.pi)
+    std = 0.1 * math.sqrt(1 - 6 * phi3 / math.erf(3 / math.sqrt(2)))
+    assert std == pytest.approx(0.1 * 0.98658, rel=1e-5)
+    np.testing.assert_allclose(g.std(), std, rtol=0.003)
+    np.testing.assert_allclose(g.std(axis=0), std, rtol=0.008)
+    assert np.abs(g.mean(axis=0)).max() < 4 * std / math.sqrt(n)
     assert np.array_equal(sample_perturbations(5, seed=7),
                           sample_perturbations(5, seed=7))
 
@@ -47,15 +59,44 @@ def test_bad_sampling(kwargs, match):
         sample_perturbations(**kwargs)
 
 
+#: The 97.5 % quantile of the standard normal, 1.959963984540054...
+Z = 1.959963984540054
+
+
+def wilson_by_hand(k, n, z=Z):
+    """The Wilson score interval written out (Wilson 1927; Agresti & Coull
+    1998, eq. 2): (p + z^2/2n -+ z sqrt(p(1 - p)/n + z^2/4n^2)) / (1 +
+    z^2/n)."""
+    p = k / n
+    centre = p + z * z / (2 * n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return ((centre - half) / (1 + z * z / n), (centre + half) / (1 + z * z / n))
+
+
 def test_wilson_interval_closed_forms():
-    z2 = 1.959963984540054 ** 2
-    assert wilson_interval(0, 40) == (0.0, pytest.approx(z2 / (40 + z2)))
-    lo, hi = wilson_interval(40, 40)
-    assert lo == pytest.approx(40 / (40 + z2)) and hi == 1.0
-    lo, hi = wilson_interval(50, 100)          # symmetric about 1/2
-    assert lo + hi == pytest.approx(1.0) and hi - lo == pytest.approx(
-        2 * 1.959963984540054 * math.sqrt(0.25 / 100 + z2 / 4e4)
-        / (1 + z2 / 100))
+    """k = 0 and k = n have closed forms, exact at the ends: [0, z^2/(n +
+    z^2)] and [n/(n + z^2), 1]; k = n/2 is symmetric about 1/2."""
+    z2 = Z ** 2
+    for n in (7, 40, 60, 401):
+        assert wilson_interval(0, n) == (0.0, pytest.approx(z2 / (n + z2),
+                                                            rel=1e-14))
+        lo, hi = wilson_interval(n, n)
+        assert lo == pytest.approx(n / (n + z2), rel=1e-14) and hi == 1.0
+    lo, hi = wilson_interval(50, 100)
+    assert lo + hi == pytest.approx(1.0, rel=1e-15) and hi - lo == \
+        pytest.approx(2 * Z * math.sqrt(0.25 / 100 + z2 / 4e4) / (1 + z2 / 100),
+                      rel=1e-14)
+    assert math.isnan(wilson_interval(0, 0)[0])
+
+
+@pytest.mark.parametrize("k, n", [(1, 3), (3, 60), (17, 40), (59, 60),
+                                  (123, 1000)])
+def test_wilson_interval_is_the_formula(k, n):
+    assert wilson_interval(k, n) == pytest.approx(wilson_by_hand(k, n),
+                                                  rel=1e-13)
+    # another confidence level: z of 99 %
+    assert wilson_interval(k, n, 0.99) == pytest.approx(
+        wilson_by_hand(k, n, 2.5758293035489004), rel=1e-13)
 
 
 def read(path):
@@ -75,7 +116,9 @@ def test_study_files_and_summary(tmp_path):
         mine = [r for r in rows if r["controller"] == c]
         k = sum(r["status"] != "ok" for r in mine)
         assert e["runs"] == 60 and e["failures"] == k
-        assert e["p_fail_95"] == list(wilson_interval(k, 60))
+        lo, hi = wilson_by_hand(k, 60)
+        assert e["p_fail_95"] == [0.0 if k == 0 else pytest.approx(lo, rel=1e-13),
+                                  pytest.approx(hi, rel=1e-13)]
         ok = [abs(float(r["end_error_h"])) for r in mine if r["status"] == "ok"]
         assert e["abs_end_error_h_quantiles"]["50"] == pytest.approx(
             float(np.median(ok)))
@@ -114,36 +157,51 @@ def test_refuses_to_mix_studies(tmp_path):
                  "--out", str(tmp_path)]) == 1
 
 
+def _group_gone(pgid, grace=10.0):
+    """No process of the group is left (the runner SIGKILLs and joins its
+    workers before exiting; ``grace`` lets the kernel finish tearing down
+    a killed process on a loaded machine)."""
+    deadline = time.monotonic() + grace
+    while True:
+        out = subprocess.run(["pgrep", "-g", str(pgid)], capture_output=True)
+        if out.stdout.strip() == b"":
+            return True
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.1)
+
+
+@pytest.mark.slow
 def test_interrupted_and_resumed_equals_uninterrupted(tmp_path):
-    """SIGINT mid-study: exit 130 within 5 s, no worker left, every
-    finished row on disk; --resume then gives the uninterrupted file."""
+    """SIGINT mid-study (200 samples x 2 controllers, 20 s horizons; some
+    baseline runs fail, so failure rows are resumed too): exit status 130,
+    no worker left, every finished row on disk; --resume then gives the
+    uninterrupted file.  How fast the stop is: benchmarks/bench_stop.py."""
     args = [sys.executable, "-m", "ahvctl.cli", "montecarlo", "--samples",
-            "400", "--t-final", "40", "--seed", "2", "--jobs", "2",
+            "200", "--t-final", "20", "--seed", "2", "--jobs", "2",
             "--controllers", "ndobc,baseline"]
     whole, part = tmp_path / "whole", tmp_path / "part"
     env = dict(os.environ, MPLBACKEND="Agg")
     subprocess.run(args + ["--out", str(whole)], check=True, env=env,
                    capture_output=True, timeout=600)
+    assert any(r["status"] != "ok" for r in read(whole / "montecarlo.csv"))
     proc = subprocess.Popen(args + ["--out", str(part)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             start_new_session=True)
     csv_path = part / "montecarlo.csv"
-    deadline = time.time() + 120
+    deadline = time.time() + 120            # against a hang, not a timing
     while time.time() < deadline:
         if csv_path.exists() and csv_path.read_text().count("\n") > 40:
             break
+        assert proc.poll() is None, "the study ended before it was stopped"
         time.sleep(0.05)
-    t0 = time.time()
     os.killpg(proc.pid, signal.SIGINT)         # Ctrl-C: the process group
-    _, err = proc.communicate(timeout=30)
-    assert time.time() - t0 < 5
+    _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err.decode()[-500:]
     assert b"--resume" in err
     rows = read(csv_path)
-    assert 0 < len(rows) < 800
-    # nobody of the study is left running
-    out = subprocess.run(["pgrep", "-g", str(proc.pid)], capture_output=True)
-    assert out.stdout.strip() == b""
+    assert 0 < len(rows) < 400
+    assert _group_gone(proc.pid)            # nobody of the study is left
     subprocess.run(args + ["--out", str(part), "--resume"], check=True,
                    env=env, capture_output=True, timeout=600)
     assert (part / "montecarlo.csv").read_text() == \
