@@ -75,7 +75,7 @@ closed form ``sigma+ = 0, s = e / c`` where ``|e| <= c``; otherwise
 cubic is convex and increasing for rho > 0, so the iterates decrease
 monotonically to the root; stopped when a Newton step is below 4 ulp of
 rho: within 8 ulp of an mpmath reference over a, b in 1e-40..1e40, in at
-most 6 steps, by the review's measurement).
+most 6 steps, measured over that range).
 
 The outputs are linear combinations of the state::
 

@@ -11,8 +11,8 @@ operation, what ``ct.input_output_response`` does with
 input samples (:func:`ahvctl.sim.prepare.loop_inputs`), the same linear
 interpolation of them, the same steps and splitting at the thrust-branch
 switch and the disturbance jumps, the same initial state.  Its trajectories
-equal :func:`simulate`'s (tests/test_batch.py: bit for bit on this machine;
-the guarantee is 1e-9 relative).
+equal :func:`simulate`'s (tests/test_batch.py: bit for bit when both
+run on the same machine; the guarantee is 1e-9 relative).
 
 Covered: the three controllers (``ndobc``, ``baseline``, ``naive``) with
 the paper's or other gains, ideal or limited actuators
