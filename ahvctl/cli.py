@@ -551,7 +551,6 @@ def _cmd_sweep(args) -> int:
         parts = ([box_corners()] if args.corners else []) + (
             [box_samples(args.samples, args.seed)] if args.samples else [])
         deltas = np.vstack(parts)
-        out.mkdir(parents=True, exist_ok=True)
         n = len(deltas) * len(args.controllers)
         where = args.scheduler or \
             f"{args.jobs or os.cpu_count()} local processes"

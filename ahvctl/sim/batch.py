@@ -52,6 +52,7 @@ from ..constants import (
 from ..errors import (
     EnvelopeError, InputError, SingularDecouplingError, UnsupportedBlockError,
 )
+from ..tools.runner import end_with_parent, worker_count
 from ..model.codegen import compiled
 from ..model.equations import branch_constants, envelope_bounds
 from .loop import closed_loop, state_layout
@@ -245,6 +246,7 @@ def simulate_batch(scenario, controller="ndobc", perturbations=None, *,
     """
     spec = spec_from(controller, spec, **settings)
     spec.refuse("batch engine", SUPPORTED_PARTS)
+    worker_count(jobs, 1, "simulate_batch")       # refuse a bad jobs early
     if perturbations is None:
         raise InputError("perturbations: give an (n, 7) array (zeros for "
                          "the nominal plant)")
@@ -279,12 +281,13 @@ def simulate_batch(scenario, controller="ndobc", perturbations=None, *,
         warnings.simplefilter("ignore")      # outside-the-box warnings
         for row in P:                        # validate (and warm the cache)
             branch_constants(row)
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(P)))
+    jobs = worker_count(jobs, len(P), "simulate_batch")
     if jobs == 1:
         parts = [run.run(P)]
     else:
         chunks = np.array_split(np.arange(len(P)), jobs)
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
+        with ProcessPoolExecutor(max_workers=jobs, initializer=end_with_parent,
+                                 initargs=(os.getpid(),)) as pool:
             parts = list(pool.map(run.run, [P[c] for c in chunks]))
     if len(parts) == 1:
         Y, Uo, status, t_fail, messages = parts[0]

@@ -27,6 +27,7 @@ import numpy as np
 from ..constants import DEFAULT_DT, DISTURBANCE_NAMES, OUTPUT_NAMES, W_HAT
 from ..errors import InputError, check_choice, check_choices
 from ..sim.scenarios import SCENARIOS, Scenario
+from ..tools.lock import locks_output
 
 __all__ = ["COMPONENTS", "Component", "component_scenario", "predict",
            "run_ablation", "ABLATION_FIELDS"]
@@ -133,6 +134,7 @@ def _task(task):
     return row
 
 
+@locks_output("ablation")
 def run_ablation(out_dir=None, controllers=("ndobc", "baseline"), *,
                  t_final: float = 150.0, dt: float = DEFAULT_DT,
                  jobs: int | None = None, start: float | None = None,

@@ -31,8 +31,11 @@ import numpy as np
 from ..constants import DEFAULT_DT, PAPER_PERTURBATION_BOUND, PERTURBATION_NAMES
 from ..errors import InputError, check_choice, check_choices
 from ..sim.metrics import METRIC_FIELDS
+from ..tools.lock import locks_output
 from ..tools.runner import RowFile, run_tasks
-from .records import metric_signals, record, study_spec, warm_batch
+from .records import (
+    metric_signals, record, row_checks, study_spec, warm_batch,
+)
 
 __all__ = ["DISTRIBUTIONS", "sample_perturbations", "wilson_interval",
            "run_montecarlo", "summarize", "montecarlo_figures", "CSV_FIELDS"]
@@ -144,6 +147,7 @@ def _config(samples, distribution, bound, seed, scenario, controllers,
                if sensor_lag is not None else {})}
 
 
+@locks_output("montecarlo study")
 def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
                    bound: float = PAPER_PERTURBATION_BOUND, seed: int = 0,
                    scenario: str = "nominal",
@@ -190,7 +194,8 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
                       _config(samples, distribution, bound, seed, scenario,
                               controllers, t_final, dt, base.actuators,
                               base.sensors, base.sensor_lag),
-                      resume=resume)
+                      resume=resume,
+                      **row_checks(CSV_FIELDS, P, controllers))
     done = rowfile.done(lambda r: (int(r["sample"]), r["controller"]))
     tasks = []
     for c in controllers:

@@ -17,7 +17,8 @@ from ..sim.metrics import METRIC_FIELDS, run_metrics
 from ..sim.spec import LoopSpec, spec_from
 
 __all__ = ["study_spec", "record", "metric_names", "metric_signals",
-           "METRIC_SIGNALS", "TRACE_STRIDE", "warm_batch"]
+           "METRIC_SIGNALS", "TRACE_STRIDE", "warm_batch", "row_checks",
+           "TEXT_FIELDS"]
 
 #: Every TRACE_STRIDE-th output sample is kept in a run's error trace.
 TRACE_STRIDE = 10
@@ -79,3 +80,37 @@ def warm_batch(controllers) -> None:
     from ..sim.batch import simulate_batch
     for c in sorted(set(controllers)):
         simulate_batch("nominal", c, np.zeros((1, 7)), t_final=0.02)
+
+
+#: Text columns of a study's rows (every other column is a number).
+TEXT_FIELDS = ("controller", "outcome", "status", "message")
+
+
+def row_checks(fields, samples, controllers) -> dict:
+    """What :class:`~ahvctl.tools.runner.RowFile` checks of a resumed
+    study's rows (its ``types``, ``key`` and ``check``): every number
+    parses, one row per (sample, controller), and a row's seven parameters
+    are those of its sample in ``samples`` (n x 7) for one of
+    ``controllers``."""
+    samples = np.asarray(samples, dtype=float)
+    controllers = list(controllers)
+    types = {f: int if f == "sample" else float
+             for f in fields if f not in TEXT_FIELDS}
+
+    def key(row):
+        return int(row["sample"]), row["controller"]
+
+    def check(row):
+        i = int(row["sample"])
+        if not 0 <= i < len(samples):
+            return (f"sample {i} is outside the study's {len(samples)} "
+                    "samples")
+        if row["controller"] not in controllers:
+            return (f"controller {row['controller']!r} is not one of the "
+                    f"study's ({', '.join(controllers)})")
+        for j, name in enumerate(PERTURBATION_NAMES):
+            if float(row[name]) != samples[i, j]:
+                return (f"sample {i} has {name} = {row[name]}, the "
+                        f"study's design has {samples[i, j]!r}")
+        return None
+    return {"types": types, "key": key, "check": check}

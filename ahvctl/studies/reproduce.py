@@ -41,6 +41,7 @@ from ..sim.scenarios import (
     true_lumped_disturbance,
     warm_up,
 )
+from ..tools.lock import locks_output
 from ..tools.solvers import DEFAULT_DT
 from .claims import (  # noqa: F401 - re-exported
     CLAIM_THRESHOLDS,
@@ -183,6 +184,7 @@ def metrics_table(metrics: list[RunMetrics]) -> str:
     return "\n".join(lines)
 
 
+@locks_output("reproduction")
 def reproduce(out_dir: str | os.PathLike, *, t_final: float | None = None,
               dt: float = DEFAULT_DT, jobs: int | None = None,
               progress: Callable[[str], None] | None = print,

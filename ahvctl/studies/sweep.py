@@ -48,9 +48,10 @@ from ..errors import (
 )
 from ..sim.metrics import METRIC_FIELDS
 from ..sim.scenarios import get_scenario, run_scenario, warm_up
+from ..tools.lock import locks_output
 from ..tools.solvers import DEFAULT_DT
 from .records import (
-    TRACE_STRIDE, metric_signals, record, study_spec,
+    TRACE_STRIDE, metric_signals, record, row_checks, study_spec,
     warm_batch,
 )
 
@@ -321,6 +322,7 @@ def _sweep_tasks(deltas, todo, controllers, scenario, t_final, dt, spec,
     return tasks, keys
 
 
+@locks_output("sweep")
 def run_sweep_study(out_dir, deltas, controllers=("ndobc", "baseline",
                                                   "naive"), *,
                     scenario: str = "nominal", t_final: float = 100.0,
@@ -360,7 +362,8 @@ def run_sweep_study(out_dir, deltas, controllers=("ndobc", "baseline",
                    if base.sensor_lag else {}),
                 **({"sampling": sampling} if sampling else {}),
                 **(config or {})}
-    rows = RowFile(out / "sweep.csv", CSV_FIELDS, recorded, resume=resume)
+    rows = RowFile(out / "sweep.csv", CSV_FIELDS, recorded, resume=resume,
+                   **row_checks(CSV_FIELDS, deltas, controllers))
     (out / "traces").mkdir(exist_ok=True)
     done = rows.done(lambda r: (int(r["sample"]), r["controller"]))
     todo = {(i, c) for i in range(len(deltas)) for c in controllers} - done

@@ -24,11 +24,12 @@ from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import InputError, wrong_type
 from .files import write_atomic
 
 __all__ = ["RowFile", "run_tasks", "StudyInterrupted", "ConfigMismatch",
-           "config_difference", "check_config", "record_config"]
+           "config_difference", "check_config", "record_config",
+           "worker_count", "end_with_parent", "TornRowWarning"]
 
 
 class StudyInterrupted(RuntimeError):
@@ -49,6 +50,11 @@ class ConfigMismatch(InputError):
     (a ValueError)."""
 
 
+class TornRowWarning(UserWarning):
+    """A row of a resumed results file that does not parse (cut off by a
+    crash, edited): it is dropped and its run done again."""
+
+
 class RowFile:
     """A CSV file of result rows, written one flushed row at a time.
 
@@ -64,18 +70,35 @@ class RowFile:
     resume : bool
         Continue the rows already in ``path`` (the configuration must be
         equal).  Without it, an existing non-empty file is refused.
+    types : dict, optional
+        ``{field: parse}`` (e.g. ``int``, ``float``; other fields are
+        text): on resume, a row with a field that does not parse, or with
+        too few or too many fields, is *torn*: it is dropped (the file
+        rewritten without it) with a :class:`TornRowWarning` naming file
+        and line, and its run is done again.
+    key : callable, optional
+        ``key(row)``: a row whose key repeats an earlier row's is dropped
+        the same way.
+    check : callable, optional
+        ``check(row)``: None for a row that belongs to this study, else
+        what contradicts it (a row whose parameters are not those of its
+        sample): a :class:`ConfigMismatch` naming file and line.
 
     Raises
     ------
     ConfigMismatch
         On resume, a recorded configuration that differs (the message names
-        every differing key), or a missing one; without resume, an existing
-        non-empty results file.
+        every differing key), or a missing one, or a row that ``check``
+        refuses; without resume, an existing non-empty results file.
     """
 
     def __init__(self, path, fields: Sequence[str], config: dict,
-                 resume: bool = False):
+                 resume: bool = False, *, types: dict | None = None,
+                 key: Callable[[dict], tuple] | None = None,
+                 check: Callable[[dict], str | None] | None = None):
         self.path = Path(path)
+        self.types = dict(types or {})
+        self._key, self._check = key, check
         self.fields = list(fields)
         self.config_path = self.path.with_name(self.path.name +
                                                ".config.json")
@@ -103,18 +126,69 @@ class RowFile:
             self._fh.flush()
 
     def _read_complete(self) -> list[dict]:
-        """Rows already written; a last line cut off mid-write is dropped
-        (and truncated away)."""
+        """Rows already written.  A last line cut off mid-write (no
+        newline) is dropped silently, a torn or repeated row with a
+        warning; the file is then rewritten with the good rows only."""
+        import warnings
+
         text = self.path.read_text()
+        changed = False
         if text and not text.endswith("\n"):
             text = text[:text.rfind("\n") + 1]
-            self.path.write_text(text)
-        reader = csv.DictReader(text.splitlines())
-        if reader.fieldnames != self.fields:
+            changed = True
+        reader = csv.reader(io.StringIO(text, newline=""))
+        header = next(reader, None)
+        if header != self.fields:
             raise ConfigMismatch(
-                f"{self.path} has columns {reader.fieldnames}, expected "
-                f"{self.fields}")
-        return [dict(r) for r in reader]
+                f"{self.path} has columns {header}, expected {self.fields}")
+        rows, seen = [], set()
+        line = reader.line_num
+        for values in reader:
+            first, line = line + 1, reader.line_num
+            where = (f"{self.path} line {first}" if first == line
+                     else f"{self.path} lines {first}-{line}")
+            row = dict(zip(self.fields, values))
+            problem = self._torn(values, row)
+            if problem is None and self._key is not None:
+                k = self._key(row)
+                if k in seen:
+                    problem = f"repeats the run {k}"
+                seen.add(k)
+            if problem is not None:
+                warnings.warn(f"{where}: dropped a torn row ({problem}); "
+                              "its run is done again", TornRowWarning,
+                              stacklevel=3)
+                changed = True
+                continue
+            contradiction = self._check and self._check(row)
+            if contradiction:
+                raise ConfigMismatch(
+                    f"{where}: {contradiction}; this row does not belong "
+                    "to the recorded study (use another --out, or remove "
+                    "the row)")
+            rows.append(row)
+        if changed:
+            self._rewrite(rows)
+        return rows
+
+    def _torn(self, values: list, row: dict) -> str | None:
+        """What makes a row torn (None for a whole row)."""
+        if len(values) != len(self.fields):
+            return (f"{len(values)} fields, expected {len(self.fields)}")
+        for name, parse in self.types.items():
+            try:
+                parse(row[name])
+            except (ValueError, TypeError, KeyError):
+                return f"{name} = {row[name]!r} does not parse"
+        return None
+
+    def _rewrite(self, rows: list[dict]) -> None:
+        """Replace the file with these rows (atomically)."""
+        text = io.StringIO(newline="")
+        w = csv.DictWriter(text, fieldnames=self.fields)
+        w.writeheader()
+        w.writerows(rows)
+        write_atomic(self.path, text.getvalue())
 
     def done(self, key: Callable[[dict], tuple]) -> set:
         """Keys of the rows already written."""
@@ -136,11 +210,7 @@ class RowFile:
         order (atomically).  Returns the sorted rows (as text)."""
         self.close()
         rows = sorted(self.rows, key=sort_key)
-        text = io.StringIO(newline="")
-        w = csv.DictWriter(text, fieldnames=self.fields)
-        w.writeheader()
-        w.writerows(rows)
-        write_atomic(self.path, text.getvalue())   # no temporary is left
+        self._rewrite(rows)                 # no temporary is left
         return rows
 
 
@@ -185,6 +255,39 @@ class _Stop(BaseException):        # not caught by a task's "except Exception"
         self.signum = signum
 
 
+def worker_count(jobs, tasks: int, function: str | None = None) -> int:
+    """The number of local worker processes for ``tasks`` tasks: ``jobs``
+    (None: every core) capped at the number of tasks.  More than the cores
+    is allowed with a warning (they only share the cores).
+
+    Raises
+    ------
+    InputTypeError
+        ``jobs`` is not an integer (nor None).
+    InputError
+        ``jobs`` is below 1.
+    """
+    import numbers
+    import warnings
+
+    cores = os.cpu_count() or 1
+    if jobs is None:
+        return max(1, min(cores, tasks))
+    if isinstance(jobs, bool) or not isinstance(jobs, numbers.Integral):
+        raise wrong_type("jobs", jobs, "a positive integer or None",
+                         function)
+    where = f"{function}(): " if function else ""
+    if jobs < 1:
+        raise InputError(f"{where}jobs must be at least 1 (or None for "
+                         f"every core), got {jobs}")
+    jobs = max(1, min(int(jobs), tasks))
+    if jobs > cores:
+        warnings.warn(f"{jobs} worker processes on {cores} cores: they "
+                      "share the cores (no faster than --jobs "
+                      f"{cores})", RuntimeWarning, stacklevel=3)
+    return jobs
+
+
 def run_tasks(work: Callable, tasks: Iterable, on_result: Callable, *,
               jobs: int | None = None, scheduler: str | None = None,
               initializer: Callable | None = None,
@@ -225,6 +328,8 @@ def run_tasks(work: Callable, tasks: Iterable, on_result: Callable, *,
         killed, scheduled Dask futures cancelled.
     """
     tasks = list(tasks)
+    if not scheduler:
+        jobs = worker_count(jobs, max(1, len(tasks)))
     if not tasks:
         return 0
 
@@ -268,7 +373,6 @@ def run_tasks(work: Callable, tasks: Iterable, on_result: Callable, *,
                     client.cancel(futures)
                     raise
         else:
-            jobs = max(1, min(jobs or os.cpu_count() or 1, len(tasks)))
             if jobs == 1:
                 for k, task in enumerate(tasks):
                     deliver(k, work(task))
@@ -311,7 +415,7 @@ def _run_pool(work, tasks, deliver, jobs, on_lost, check=lambda: None):
         """Run ``indices``; return (suspects, queued) of a broken pool."""
         pool = ProcessPoolExecutor(max_workers=workers,
                                    initializer=_worker_init,
-                                   initargs=(started,))
+                                   initargs=(started, os.getpid()))
         queue = deque(indices)
         broken = []
         pending = {}
@@ -368,10 +472,54 @@ _WINDOW_PER_WORKER = 4
 _STARTED = None
 
 
-def _worker_init(started):
+def _worker_init(started, parent: int | None = None):
     global _STARTED
     _STARTED = started
     _ignore_signals()
+    from .lock import close_inherited
+    close_inherited()
+    if parent is not None:
+        end_with_parent(parent)
+
+
+def end_with_parent(parent: int) -> None:
+    """End this process (a worker) when ``parent`` dies, however it dies
+    (``kill -9`` included): on Linux the kernel's parent-death signal
+    (``prctl(PR_SET_PDEATHSIG, SIGKILL)``), elsewhere a thread that checks
+    the parent every :data:`_PARENT_POLL` s.  A parent already gone ends
+    it at once."""
+    import sys
+
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import ctypes.util
+
+        try:
+            libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6",
+                               use_errno=True)
+            armed = libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL),
+                               0, 0, 0) == 0
+        except (OSError, AttributeError):
+            armed = False
+        if armed:
+            if os.getppid() != parent:      # died before the signal was set
+                os._exit(1)
+            return
+    import threading
+
+    def watch():
+        import time
+        while os.getppid() == parent:
+            time.sleep(_PARENT_POLL)
+        os._exit(1)
+    threading.Thread(target=watch, daemon=True,
+                     name="ahvctl-parent-watch").start()
+
+
+#: prctl option: the signal a process gets when its parent dies (Linux).
+_PR_SET_PDEATHSIG = 1
+#: Seconds between checks of a worker's parent where prctl is missing.
+_PARENT_POLL = 1.0
 
 
 def _tracked(work, k, task):
