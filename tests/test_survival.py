@@ -1,0 +1,239 @@
+"""Studies survive what users and machines do to them: a second study in
+the same --out, kill -9 of the parent, torn rows, refused commands, too
+many jobs (real subprocesses and signals)."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+import warnings
+
+import numpy as np
+import pytest
+
+from ahvctl.errors import InputError, InputTypeError
+from ahvctl.studies.montecarlo import run_montecarlo
+from ahvctl.tools.lock import LOCK_NAME, DirectoryLocked, lock_directory
+from ahvctl.tools.runner import (
+    ConfigMismatch,
+    TornRowWarning,
+    run_tasks,
+    worker_count,
+)
+
+ENV = dict(os.environ, MPLBACKEND="Agg")
+CLI = [sys.executable, "-m", "ahvctl.cli"]
+MC = CLI + ["montecarlo", "--samples", "300", "--t-final", "40", "--seed",
+            "2", "--jobs", "2", "--controllers", "ndobc,baseline"]
+SWEEP = CLI + ["sweep", "--samples", "24", "--seed", "3", "--t-final", "30",
+               "--controllers", "ndobc,baseline", "--jobs", "2", "--engine",
+               "interconnect"]
+
+
+def wait_for_lines(path, n, proc, timeout=180):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if path.exists() and path.read_text().count("\n") > n:
+            return
+        assert proc.poll() is None, proc.communicate()[1].decode()[-800:]
+        time.sleep(0.05)
+    raise AssertionError("no rows appeared")
+
+
+def group_left(pgid) -> list[str]:
+    out = subprocess.run(["pgrep", "-g", str(pgid)], capture_output=True)
+    return out.stdout.split()
+
+
+def rows_of(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+# -- the output directory's lock -------------------------------------------
+
+HOLDER = """
+import sys, time
+from ahvctl.tools.lock import lock_directory
+with lock_directory(sys.argv[1]):
+    print("locked", flush=True)
+    time.sleep(600)
+"""
+
+
+def test_lock_names_the_holder_and_ends_with_it(tmp_path):
+    out = tmp_path / "out"
+    holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(out)],
+                              stdout=subprocess.PIPE, env=ENV)
+    try:
+        assert holder.stdout.readline() == b"locked\n"
+        with pytest.raises(DirectoryLocked, match=f"PID {holder.pid}") as e:
+            with lock_directory(out, "study"):
+                pass
+        assert e.value.pid == holder.pid
+        assert len(str(e.value).splitlines()) == 1
+        # a study is refused before it writes anything
+        with pytest.raises(DirectoryLocked, match="another montecarlo"):
+            run_montecarlo(out, 2, t_final=2.0, jobs=1,
+                           controllers=("ndobc",), progress=False)
+        assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME]
+    finally:
+        holder.kill()                   # kill -9: the kernel frees the lock
+        holder.wait()
+    with lock_directory(out) as held:
+        assert (held / LOCK_NAME).read_text() == f"{os.getpid()}\n"
+    assert not (out / LOCK_NAME).exists()       # removed on release
+
+
+def test_a_refused_study_removes_the_directory_it_created(tmp_path):
+    out = tmp_path / "new"
+    with pytest.raises(RuntimeError):
+        with lock_directory(out):
+            (out / "traces").mkdir()
+            raise RuntimeError("refused")
+    assert not out.exists()
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    with pytest.raises(RuntimeError):
+        with lock_directory(kept):
+            raise RuntimeError("refused")
+    assert kept.exists()                # not ours to remove
+
+
+@pytest.mark.slow
+def test_second_montecarlo_refused_and_kill9_leaves_no_worker(tmp_path):
+    """A second study into a running study's --out is refused in one line
+    naming the holder's PID; kill -9 of the holder ends its workers within
+    a few seconds and frees the directory; --resume then completes it."""
+    part = tmp_path / "part"
+    proc = subprocess.Popen(MC + ["--out", str(part)], env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    try:
+        wait_for_lines(part / "montecarlo.csv", 20, proc)
+        second = subprocess.run(MC + ["--resume", "--out", str(part)],
+                                env=ENV, capture_output=True, timeout=120)
+        assert second.returncode == 1
+        err = second.stderr.decode().strip().splitlines()
+        assert len(err) == 1 and f"PID {proc.pid}" in err[0], err
+        assert len(group_left(proc.pid)) == 3      # parent and two workers
+        proc.kill()                                # kill -9, the parent only
+        proc.communicate(timeout=30)
+        deadline = time.time() + 5
+        while group_left(proc.pid) and time.time() < deadline:
+            time.sleep(0.1)
+        assert group_left(proc.pid) == []
+    finally:
+        if group_left(proc.pid):
+            os.killpg(proc.pid, signal.SIGKILL)
+    done = subprocess.run(MC + ["--resume", "--out", str(part)], env=ENV,
+                          capture_output=True, timeout=900)
+    assert done.returncode == 0, done.stderr.decode()[-800:]
+    rows = rows_of(part / "montecarlo.csv")
+    assert len(rows) == 600
+    assert len({(r["sample"], r["controller"]) for r in rows}) == 600
+    assert not (part / LOCK_NAME).exists()
+
+
+@pytest.mark.slow
+def test_kill9_of_a_sweep_leaves_no_worker(tmp_path):
+    part = tmp_path / "part"
+    proc = subprocess.Popen(SWEEP + ["--out", str(part)], env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    try:
+        wait_for_lines(part / "sweep.csv", 2, proc)
+        assert len(group_left(proc.pid)) == 3
+        proc.kill()
+        proc.communicate(timeout=30)
+        deadline = time.time() + 5
+        while group_left(proc.pid) and time.time() < deadline:
+            time.sleep(0.1)
+        assert group_left(proc.pid) == []
+    finally:
+        if group_left(proc.pid):
+            os.killpg(proc.pid, signal.SIGKILL)
+    # the directory is free again
+    with lock_directory(part):
+        pass
+
+
+# -- rows validated on resume ----------------------------------------------
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    out = tmp_path_factory.mktemp("mc")
+    run_montecarlo(out, 4, t_final=2.0, jobs=1,
+                   controllers=("ndobc", "baseline"), progress=False)
+    return out, (out / "montecarlo.csv").read_text()
+
+
+def _resume(out):
+    return run_montecarlo(out, 4, t_final=2.0, jobs=1,
+                          controllers=("ndobc", "baseline"), progress=False,
+                          resume=True)
+
+
+def test_torn_rows_are_dropped_with_a_warning_and_rerun(finished):
+    out, text = finished
+    lines = text.splitlines(True)
+    lines[-1] = lines[-1][:40] + "\n"      # cut mid-row, newline kept
+    fields = lines[2].split(",")
+    fields[10] = ""                       # an empty number
+    lines[2] = ",".join(fields)
+    lines.insert(4, lines[4])             # a repeated row
+    (out / "montecarlo.csv").write_text("".join(lines))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        _resume(out)
+    torn = [str(w.message) for w in caught
+            if issubclass(w.category, TornRowWarning)]
+    path = out / "montecarlo.csv"
+    assert any(f"{path} line 3:" in m and "does not parse" in m
+               for m in torn), torn
+    assert any(f"{path} line 6:" in m and "repeats" in m for m in torn)
+    assert any(f"{path} line {len(lines)}:" in m and "fields" in m
+               for m in torn)
+    assert path.read_text() == text        # byte-identical after the rerun
+
+
+def test_a_row_contradicting_the_design_is_refused(finished):
+    out, text = finished
+    lines = text.splitlines(True)
+    fields = lines[3].split(",")
+    fields[1] = repr(float(fields[1]) + 0.01)
+    lines[3] = ",".join(fields)
+    (out / "montecarlo.csv").write_text("".join(lines))
+    try:
+        with pytest.raises(ConfigMismatch, match=r"montecarlo.csv line 4: "
+                           r"sample \d has"):
+            _resume(out)
+    finally:
+        (out / "montecarlo.csv").write_text(text)
+
+
+# -- jobs --------------------------------------------------------------------
+
+def test_jobs_are_checked_and_capped():
+    from ahvctl.sim.batch import simulate_batch
+
+    for bad in (0, -1):
+        with pytest.raises(InputError, match="jobs must be at least 1"):
+            simulate_batch("nominal", "ndobc", np.zeros((2, 7)),
+                           t_final=0.1, jobs=bad)
+        with pytest.raises(InputError, match="jobs must be at least 1"):
+            run_tasks(abs, [1, 2], lambda k, r: None, jobs=bad)
+    with pytest.raises(InputTypeError, match="jobs must be"):
+        simulate_batch("nominal", "ndobc", np.zeros((2, 7)), t_final=0.1,
+                       jobs="2")
+    cores = os.cpu_count() or 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")      # capped at the tasks: no warning
+        assert worker_count(1000, cores) == cores
+    with pytest.warns(RuntimeWarning, match=f"on {cores} cores"):
+        assert worker_count(1000, 1000) == 1000
+    assert worker_count(None, 1000) == cores
