@@ -237,3 +237,27 @@ def test_jobs_are_checked_and_capped():
     with pytest.warns(RuntimeWarning, match=f"on {cores} cores"):
         assert worker_count(1000, 1000) == 1000
     assert worker_count(None, 1000) == cores
+
+
+# -- a refused command leaves nothing --------------------------------------
+
+def test_refused_commands_leave_nothing(tmp_path):
+    env = dict(ENV, DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT="2s")
+    mc = tmp_path / "mc"
+    cmd = CLI + ["montecarlo", "--samples", "2", "--t-final", "2",
+                 "--controllers", "ndobc", "--scheduler",
+                 "tcp://127.0.0.1:9", "--out", str(mc)]
+    res = subprocess.run(cmd, env=env, capture_output=True, timeout=300)
+    assert res.returncode == 1, res.stderr.decode()[-800:]
+    assert res.stderr.decode().splitlines()[-1].startswith("ahvctl: error:")
+    assert not mc.exists()
+    # and the same command is not blocked by what a failure left
+    res = subprocess.run(cmd, env=env, capture_output=True, timeout=300)
+    assert b"not empty" not in res.stderr
+    sw = tmp_path / "sweep"
+    res = subprocess.run(CLI + ["sweep", "--samples", "2", "--engine",
+                                "batch", "--sample-time", "0.02", "--out",
+                                str(sw)], env=ENV, capture_output=True,
+                         timeout=300)
+    assert res.returncode == 1 and b"interconnect" in res.stderr
+    assert not sw.exists()

@@ -233,6 +233,9 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
         run_tasks(_task, tasks, on_result, jobs=jobs, scheduler=scheduler,
                   initializer=lambda: warm_batch(controllers),
                   on_lost=on_lost)
+    except BaseException:
+        rowfile.discard_if_empty()      # e.g. an unreachable scheduler
+        raise
     finally:
         if bar is not None:
             bar.close()

@@ -279,6 +279,7 @@ def reproduce(out_dir: str | os.PathLike, *, t_final: float | None = None,
          f"({sampling.get('observer') or 'implicit'} NDO)" if sampling
          else ""])
     store = out / "runs"
+    fresh = not (store / "config.json").exists()
     open_store(store, {"t_final": t_final, "dt": dt,
                          "actuators": None if actuators is None
                          else repr(actuators),
@@ -287,10 +288,14 @@ def reproduce(out_dir: str | os.PathLike, *, t_final: float | None = None,
                          **({"sensor_lag": repr(lag)} if lag else {}),
                          **({"sampling": sampling} if sampling else {})},
                  resume)
-    run_many(pairs, t_final=t_final, dt=dt, jobs=jobs, progress=progress,
-             on_result=on_result,
-             loop_options={"spec": base},
-             store=store, resume=resume)
+    try:
+        run_many(pairs, t_final=t_final, dt=dt, jobs=jobs,
+                 progress=progress, on_result=on_result,
+                 loop_options={"spec": base}, store=store, resume=resume)
+    except BaseException:
+        if fresh and not any(store.glob("*.npz")):     # nothing to resume
+            (store / "config.json").unlink(missing_ok=True)
+        raise
     metrics = [run_metrics(runs[name, c], SCENARIOS[name].command,
                            scenario=name, controller=c, actuators=actuators)
                for name, c in pairs]

@@ -394,6 +394,9 @@ def run_sweep_study(out_dir, deltas, controllers=("ndobc", "baseline",
         run_tasks(work, tasks, on_result, jobs=jobs, scheduler=scheduler,
                   on_lost=on_lost,
                   initializer=_warm_up(engine, controllers, dt))
+    except BaseException:
+        rows.discard_if_empty()         # e.g. an unreachable scheduler
+        raise
     finally:
         rows.close()
     order = {c: n for n, c in enumerate(controllers)}

@@ -105,6 +105,8 @@ class RowFile:
         self.config = json.loads(json.dumps(config))
         self.rows: list[dict] = []
         has_rows = self.path.exists() and self.path.stat().st_size > 0
+        self._created = [p for p in (self.path, self.config_path)
+                         if not p.exists()]
         if resume:
             if not self.config_path.exists():
                 if has_rows:
@@ -204,6 +206,17 @@ class RowFile:
     def close(self) -> None:
         if not self._fh.closed:
             self._fh.close()
+
+    def discard_if_empty(self) -> bool:
+        """Close, and remove the files this RowFile created if it holds no
+        row (a study that failed before its first run finished leaves
+        nothing that would block it).  Whether it removed them."""
+        self.close()
+        if self.rows:
+            return False
+        for p in self._created:
+            p.unlink(missing_ok=True)
+        return bool(self._created)
 
     def finish(self, sort_key: Callable[[dict], tuple]) -> list[dict]:
         """Close, and rewrite the file with the rows in a deterministic
