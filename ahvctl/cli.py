@@ -611,6 +611,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ahvctl: {exc}; the finished runs are in {out}; continue with "
               f"the same command and --resume", file=sys.stderr)
         return exc.exit_status
+    except KeyboardInterrupt:           # outside a study's guarded stages
+        note = (f"; the finished runs are in {args.out}; continue with the "
+                "same command and --resume" if getattr(args, "resume", None)
+                is not None else "")
+        print(f"ahvctl: stopped by SIGINT{note}", file=sys.stderr)
+        return 130
     except (AhvctlError, ValueError, RuntimeError, OSError) as exc:
         # OSError: an unreachable Dask scheduler, an unwritable --out
         print(f"ahvctl: error: {exc}".splitlines()[0], file=sys.stderr)

@@ -261,3 +261,34 @@ def test_refused_commands_leave_nothing(tmp_path):
                          timeout=300)
     assert res.returncode == 1 and b"interconnect" in res.stderr
     assert not sw.exists()
+
+
+# -- Ctrl-C while montecarlo draws its figures ----------------------------
+
+@pytest.mark.slow
+def test_ctrl_c_in_the_figure_stage(tmp_path):
+    """SIGINT once the runs are done (summary written, figures being
+    drawn): exit 130 with the one-line message of the runs, no traceback;
+    --resume then draws the figures."""
+    out = tmp_path / "mc"
+    cmd = CLI + ["montecarlo", "--samples", "60", "--t-final", "2",
+                 "--controllers", "ndobc", "--jobs", "1", "--out", str(out)]
+    proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, start_new_session=True)
+    deadline = time.time() + 300
+    while not (out / "summary.json").exists():
+        assert proc.poll() is None and time.time() < deadline
+        time.sleep(0.005)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    err = err.decode()
+    assert proc.returncode == 130, err[-800:]
+    assert "Traceback" not in err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("ahvctl: stopped by SIGINT after 60 of 60 tasks")
+    assert "--resume" in last
+    assert not (out / "end_errors.png").exists()
+    res = subprocess.run(cmd + ["--resume"], env=ENV, capture_output=True,
+                         timeout=300)
+    assert res.returncode == 0, res.stderr.decode()[-800:]
+    assert (out / "end_errors.png").exists()

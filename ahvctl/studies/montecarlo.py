@@ -32,7 +32,8 @@ from ..constants import DEFAULT_DT, PAPER_PERTURBATION_BOUND, PERTURBATION_NAMES
 from ..errors import InputError, check_choice, check_choices
 from ..sim.metrics import METRIC_FIELDS
 from ..tools.lock import locks_output
-from ..tools.runner import RowFile, run_tasks
+from ..tools.files import write_atomic
+from ..tools.runner import RowFile, run_tasks, stop_signals
 from .records import (
     metric_signals, record, row_checks, study_spec, warm_batch,
 )
@@ -241,10 +242,12 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
             bar.close()
         rowfile.close()
     order = {c: n for n, c in enumerate(controllers)}
-    rows = rowfile.finish(lambda r: (int(r["sample"]), order[r["controller"]]))
-    summary = summarize(rows, controllers, config=rowfile.config)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    montecarlo_figures(rows, summary, out)
+    with stop_signals(total, total, "while writing the summary and figures"):
+        rows = rowfile.finish(lambda r: (int(r["sample"]),
+                                         order[r["controller"]]))
+        summary = summarize(rows, controllers, config=rowfile.config)
+        write_atomic(out / "summary.json", json.dumps(summary, indent=2))
+        montecarlo_figures(rows, summary, out)
     return rows
 
 

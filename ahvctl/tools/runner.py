@@ -13,6 +13,7 @@ SIGTERM, queued tasks are cancelled and local workers are ended at once;
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -29,7 +30,8 @@ from .files import write_atomic
 
 __all__ = ["RowFile", "run_tasks", "StudyInterrupted", "ConfigMismatch",
            "config_difference", "check_config", "record_config",
-           "worker_count", "end_with_parent", "TornRowWarning"]
+           "worker_count", "end_with_parent", "TornRowWarning",
+           "stop_signals"]
 
 
 class StudyInterrupted(RuntimeError):
@@ -261,6 +263,31 @@ def _text(value) -> str:
     if isinstance(value, float) and math.isnan(value):
         return "nan"
     return str(value)
+
+
+@contextlib.contextmanager
+def stop_signals(done: int, total: int, stage: str):
+    """A study's last stage (``stage``: what it does, e.g. drawing the
+    figures) stopped by SIGINT or SIGTERM raises :class:`StudyInterrupted`
+    as its runs do, saying that ``done`` of ``total`` runs are finished
+    (not a KeyboardInterrupt's traceback, not a silent death)."""
+    import threading
+
+    def stop(signum, frame):
+        raise _Stop(signum)
+    old = ({s: signal.signal(s, stop) for s in (signal.SIGINT,
+                                                signal.SIGTERM)}
+           if threading.current_thread() is threading.main_thread() else {})
+    try:
+        yield
+    except (_Stop, KeyboardInterrupt) as exc:
+        signum = getattr(exc, "signum", signal.SIGINT)
+        name = signal.Signals(signum).name
+        raise StudyInterrupted(f"stopped by {name} after {done} of {total} "
+                               f"tasks, {stage}", signum) from None
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
 
 
 class _Stop(BaseException):        # not caught by a task's "except Exception"
