@@ -292,3 +292,48 @@ def test_ctrl_c_in_the_figure_stage(tmp_path):
                          timeout=300)
     assert res.returncode == 0, res.stderr.decode()[-800:]
     assert (out / "end_errors.png").exists()
+
+
+# -- memory estimated before allocating ------------------------------------
+
+@pytest.mark.parametrize("args, hint", [
+    (["simulate", "--scenario", "nominal", "--controller", "ndobc",
+      "--t-final", "1e9"], "--t-final"),
+    (["simulate", "--scenario", "nominal", "--controller", "ndobc",
+      "--t-final", "150", "--dt", "1e-7"], "--dt"),
+    (["montecarlo", "--samples", "1000000000", "--t-final", "2"],
+     "--samples"),
+    (["montecarlo", "--samples", "10000000", "--t-final", "20"],
+     "--samples"),
+    (["sweep", "--samples", "1000000000", "--t-final", "2"], "--samples"),
+    (["reproduce", "--t-final", "1e9"], "--t-final"),
+    (["ablation", "--t-final", "1e9"], "--t-final"),
+])
+def test_too_much_memory_is_refused_in_one_line(tmp_path, args, hint):
+    out = ["--out", str(tmp_path / "out")] if args[0] != "simulate" else []
+    t0 = time.time()
+    res = subprocess.run(CLI + args + out, env=ENV, capture_output=True,
+                         timeout=120)
+    err = res.stderr.decode().strip().splitlines()
+    assert res.returncode == 1, res.stderr.decode()[-800:]
+    assert len(err) == 1 and "of memory" in err[0] and hint in err[0], err
+    assert "Traceback" not in res.stderr.decode()
+    assert time.time() - t0 < 60
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_api_refuses_too_much_memory():
+    from ahvctl.sim.batch import simulate_batch
+    from ahvctl.studies.montecarlo import sample_perturbations
+    from ahvctl.studies.sweep import box_samples
+    from ahvctl.tools.memory import MemoryEstimateError
+
+    with pytest.raises(MemoryEstimateError, match="of memory"):
+        sample_perturbations(10**12)
+    with pytest.raises(MemoryEstimateError, match="of memory"):
+        box_samples(10**12)
+    with pytest.raises(MemoryEstimateError, match="--t-final"):
+        simulate_batch("nominal", "ndobc", np.zeros((1, 7)), t_final=1e12)
+    with pytest.raises(MemoryEstimateError, match="too many steps"):
+        simulate_batch("nominal", "ndobc", np.zeros((1, 7)), t_final=1e300,
+                       dt=1e-300)

@@ -52,6 +52,7 @@ from ..constants import (
 from ..errors import (
     EnvelopeError, InputError, SingularDecouplingError, UnsupportedBlockError,
 )
+from ..tools.memory import check_memory, run_bytes
 from ..tools.runner import end_with_parent, worker_count
 from ..model.codegen import compiled
 from ..model.equations import branch_constants, envelope_bounds
@@ -277,6 +278,9 @@ def simulate_batch(scenario, controller="ndobc", perturbations=None, *,
             _RUNS.clear()
         _RUNS[key] = run
     T = run.T
+    check_memory(len(P) * run_bytes(len(T)), f"{len(P)} runs of {len(T)} "
+                 "output points", "give fewer perturbations per call, a "
+                 "shorter horizon or a longer step")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")      # outside-the-box warnings
         for row in P:                        # validate (and warm the cache)

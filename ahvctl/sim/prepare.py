@@ -18,6 +18,7 @@ from ..blocks.observer import plant_state_of, remark3_initial_state
 from ..model.equations import thrust_switch
 from ..errors import InputError, LoopSpecError
 from ..tools.declarations import start_of
+from ..tools.memory import MemoryEstimateError, check_memory, run_bytes
 from ..constants import INPUT_NAMES, STATE_NAMES, W_HAT
 from ..blocks.actuators import COMMANDED
 
@@ -47,7 +48,14 @@ def time_grid(t_final: float, dt: float) -> np.ndarray:
                 and math.isfinite(value) and value > 0):
             raise InputError(f"{name} must be a positive finite number of "
                              f"seconds, got {value!r}")
-    n = round(t_final / dt)
+    ratio = t_final / dt
+    reduce = "shorten the horizon (--t-final) or lengthen the step (--dt)"
+    if not math.isfinite(ratio):
+        raise MemoryEstimateError(f"a run of {t_final:g} s at dt = {dt:g} s "
+                                  f"has too many steps to hold; {reduce}")
+    check_memory(run_bytes(ratio + 1), f"a run of {t_final:g} s at dt = "
+                 f"{dt:g} s ({ratio + 1:.3g} output points)", reduce)
+    n = round(ratio)
     if n < 1 or abs(n * dt - t_final) > 1e-9 * t_final:
         raise InputError(
             f"dt = {dt:g} s does not divide the horizon t_final = "

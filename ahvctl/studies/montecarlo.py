@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +34,7 @@ from ..errors import InputError, check_choice, check_choices
 from ..sim.metrics import METRIC_FIELDS
 from ..tools.lock import locks_output
 from ..tools.files import write_atomic
+from ..tools.memory import BYTES_PER_ROW, check_memory, run_bytes
 from ..tools.runner import RowFile, run_tasks, stop_signals
 from .records import (
     metric_signals, record, row_checks, study_spec, warm_batch,
@@ -77,6 +79,9 @@ def sample_perturbations(n: int, distribution: str = "uniform",
     check_choice("distribution", distribution, DISTRIBUTIONS)
     if not (isinstance(n, (int, np.integer)) and n >= 1):
         raise InputError(f"the number of samples must be at least 1, got {n!r}")
+    # the matrix and the sampler's temporaries (truncnorm: a few copies)
+    check_memory(4 * int(n) * len(PERTURBATION_NAMES) * 8, f"{n} samples",
+                 "draw fewer samples (--samples)")
     if not (math.isfinite(bound) and 0 < bound < 1):
         raise InputError(f"bound = {bound} must lie in (0, 1)")
     rng = np.random.default_rng(seed)
@@ -186,10 +191,16 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
     base = study_spec(spec, actuators=actuators, sensors=sensors,
                       sensor_lag=sensor_lag)
     base.refuse("batch engine", SUPPORTED_PARTS)
-    P = sample_perturbations(samples, distribution, bound, seed)
     check_choices("controller", controllers, CONTROLLERS)
     get_scenario(scenario)
-    time_grid(t_final, dt)
+    T = time_grid(t_final, dt)
+    if isinstance(samples, (int, np.integer)) and samples >= 1:
+        runs = int(samples) * len(controllers)
+        check_memory(runs * BYTES_PER_ROW + (jobs or os.cpu_count() or 1)
+                     * run_bytes(len(T)), f"{runs} runs ({samples} samples x "
+                     f"{len(controllers)} controllers)",
+                     "run fewer samples (--samples), or split the study")
+    P = sample_perturbations(samples, distribution, bound, seed)
     out = Path(out_dir)
     rowfile = RowFile(out / "montecarlo.csv", CSV_FIELDS,
                       _config(samples, distribution, bound, seed, scenario,

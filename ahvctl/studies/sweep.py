@@ -49,6 +49,7 @@ from ..errors import (
 from ..sim.metrics import METRIC_FIELDS
 from ..sim.scenarios import get_scenario, run_scenario, warm_up
 from ..tools.lock import locks_output
+from ..tools.memory import BYTES_PER_ROW, check_memory, run_bytes
 from ..tools.solvers import DEFAULT_DT
 from .records import (
     TRACE_STRIDE, metric_signals, record, row_checks, study_spec,
@@ -96,6 +97,8 @@ def box_samples(n: int, seed: int = 0, method: str = "lhs",
     if not (isinstance(n, (int, np.integer)) and n >= 1):
         raise InputError(f"number of samples must be a positive integer, "
                          f"got {n!r}")
+    check_memory(2 * int(n) * len(PERTURBATION_NAMES) * 8, f"{n} samples",
+                 "draw fewer samples (--samples)")
     d = len(PERTURBATION_NAMES)
     if method == "lhs":
         sampler = qmc.LatinHypercube(d=d, seed=seed)
@@ -248,6 +251,7 @@ def run_sweep(deltas: np.ndarray, controllers: Sequence[str] = (
         check_choice("controller", c, CONTROLLERS)
     get_scenario(scenario)
     T = time_grid(t_final, dt)
+    _check_sweep_memory(len(deltas), len(controllers), len(T), jobs)
 
     n, nc = len(deltas), len(controllers)
     todo = {(i, c) for i in range(n) for c in controllers}
@@ -277,6 +281,21 @@ def run_sweep(deltas: np.ndarray, controllers: Sequence[str] = (
     return SweepResult(deltas=deltas, records=records,
                        time=T[::TRACE_STRIDE], traces=traces,
                        scenario=scenario)
+
+
+def _check_sweep_memory(samples: int, controllers: int, points: int,
+                        jobs) -> None:
+    """Refuse a sweep whose rows and kept error traces (every
+    TRACE_STRIDE-th point of V and h, for the figures), with a run per
+    worker, need more memory than there is."""
+    runs = samples * controllers
+    trace = 2 * 8 * (points // TRACE_STRIDE + 1)
+    check_memory(runs * (BYTES_PER_ROW + trace)
+                 + (jobs or os.cpu_count() or 1) * run_bytes(points),
+                 f"a sweep of {runs} runs ({samples} samples x {controllers} "
+                 f"controllers, {points} output points each)",
+                 "run fewer samples (--samples), a shorter horizon "
+                 "(--t-final) or a longer step (--dt)")
 
 
 def _warm_up(engine: str, controllers, dt: float) -> Callable:
@@ -362,6 +381,9 @@ def run_sweep_study(out_dir, deltas, controllers=("ndobc", "baseline",
                    if base.sensor_lag else {}),
                 **({"sampling": sampling} if sampling else {}),
                 **(config or {})}
+    from ..sim.prepare import time_grid
+    _check_sweep_memory(len(deltas), len(controllers),
+                        len(time_grid(t_final, dt)), jobs)
     rows = RowFile(out / "sweep.csv", CSV_FIELDS, recorded, resume=resume,
                    **row_checks(CSV_FIELDS, deltas, controllers))
     (out / "traces").mkdir(exist_ok=True)
