@@ -228,7 +228,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="all 2^7 = 128 corners of |Delta| <= 0.25")
     p.add_argument("--samples", type=_positive_int, default=0, metavar="N",
                    help="N Latin-hypercube samples of the box")
-    p.add_argument("--seed", type=int, default=0, metavar="S")
+    p.add_argument("--seed", type=_nonnegative_int, default=0, metavar="S")
     p.add_argument("--scenario", default="nominal",
                    choices=["nominal", "disturbance"],
                    help="commands only, or with the Fig. 2 disturbances")
@@ -281,7 +281,9 @@ def build_parser() -> argparse.ArgumentParser:
                    type=_controller_list, metavar="LIST",
                    help="comma-separated (default ndobc,baseline)")
     p.add_argument("--t-final", type=_positive_float, default=150.0,
-                   metavar="S", help="horizon [s] (default 150)")
+                   metavar="S", help="horizon [s] (default 150); must "
+                   "exceed 120 s: the last components start at 100 s and "
+                   "the errors are measured over the final 20 s")
     p.add_argument("--dt", type=_positive_float, default=DEFAULT_DT,
                    metavar="S")
     p.add_argument("--jobs", type=_positive_int, default=None, metavar="J")
@@ -542,6 +544,7 @@ def _cmd_sweep(args) -> int:
         if not (out / "sweep.csv").exists():
             raise InputError(f"no sweep.csv in {out} to plot")
         result, wall = load_sweep(out), None
+        _note_partial_sweep(out, len(result.records))
     else:
         if not args.corners and not args.samples:
             raise InputError("nothing to run: give --corners and/or "
@@ -589,6 +592,23 @@ def _cmd_sweep(args) -> int:
     took = "" if wall is None else f"; sweep took {wall:.1f} s"
     print(f"wrote sweep.csv {' '.join(figs)} to {out}{took}")
     return 0
+
+
+def _note_partial_sweep(out: Path, rows: int) -> None:
+    """Say so when ``sweep.csv`` holds fewer runs than its recorded
+    configuration asks for (an interrupted sweep)."""
+    try:
+        config = json.loads((out / "sweep.csv.config.json").read_text())
+        samples = 128 * bool(config.get("corners")) + int(
+            config.get("samples") or 0)
+        total = samples * len(config["controllers"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return
+    if rows < total:
+        print(f"ahvctl: warning: {out / 'sweep.csv'} holds {rows} of the "
+              f"sweep's {total} runs (an interrupted sweep: the figures show "
+              "those; finish it with the same command and --resume)",
+              file=sys.stderr)
 
 
 _COMMANDS = {"trim": _cmd_trim, "linearize": _cmd_linearize,

@@ -337,3 +337,47 @@ def test_the_api_refuses_too_much_memory():
     with pytest.raises(MemoryEstimateError, match="too many steps"):
         simulate_batch("nominal", "ndobc", np.zeros((1, 7)), t_final=1e300,
                        dt=1e-300)
+
+
+# -- smaller points ---------------------------------------------------------
+
+def test_seed_error_names_the_option_and_ablation_help_the_horizon():
+    res = subprocess.run(CLI + ["sweep", "--samples", "2", "--seed", "-1",
+                                "--out", "/nonexistent/x"], env=ENV,
+                         capture_output=True, timeout=120)
+    assert res.returncode == 2 and b"--seed" in res.stderr
+    res = subprocess.run(CLI + ["ablation", "--help"], env=ENV,
+                         capture_output=True, timeout=120)
+    assert b"120 s" in res.stdout
+
+
+def test_an_unreadable_config_is_named(tmp_path):
+    (tmp_path / "montecarlo.csv.config.json").write_text("{")
+    with pytest.raises(ConfigMismatch, match="montecarlo.csv.config.json "
+                       "is not a readable configuration"):
+        run_montecarlo(tmp_path, 2, t_final=2.0, jobs=1,
+                       controllers=("ndobc",), progress=False, resume=True)
+
+
+def test_final_files_follow_the_umask(finished):
+    out, _ = finished
+    mask = os.umask(0o022)
+    os.umask(mask)
+    for name in ("montecarlo.csv", "montecarlo.csv.config.json",
+                 "summary.json"):
+        assert (out / name).stat().st_mode & 0o777 == 0o666 & ~mask, name
+
+
+def test_plots_only_says_a_sweep_is_partial(tmp_path):
+    cmd = CLI + ["sweep", "--samples", "3", "--t-final", "2",
+                 "--controllers", "ndobc", "--jobs", "1", "--out",
+                 str(tmp_path)]
+    subprocess.run(cmd, env=ENV, check=True, capture_output=True,
+                   timeout=300)
+    csv_path = tmp_path / "sweep.csv"
+    csv_path.write_text("".join(csv_path.read_text().splitlines(True)[:-1]))
+    res = subprocess.run(CLI + ["sweep", "--plots-only", "--out",
+                                str(tmp_path)], env=ENV, capture_output=True,
+                         timeout=300)
+    assert res.returncode == 0, res.stderr.decode()[-800:]
+    assert b"holds 2 of the sweep's 3 runs" in res.stderr

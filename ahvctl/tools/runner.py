@@ -237,8 +237,17 @@ def check_config(path, config: dict, holder) -> None:
     path = Path(path)
     if not path.exists():
         return
-    shown = config_difference(json.loads(path.read_text()),
-                              json.loads(json.dumps(config)))
+    try:
+        recorded = json.loads(path.read_text())
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise ConfigMismatch(
+            f"{path} is not a readable configuration ({exc}); cannot resume "
+            f"the study in {holder}: use another --out") from None
+    if not isinstance(recorded, dict):
+        raise ConfigMismatch(
+            f"{path} is not a readable configuration (not a JSON object); "
+            f"cannot resume the study in {holder}: use another --out")
+    shown = config_difference(recorded, json.loads(json.dumps(config)))
     if shown:
         raise ConfigMismatch(
             f"{holder} holds a study with another configuration ({shown}); "
