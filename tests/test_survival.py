@@ -381,3 +381,16 @@ def test_plots_only_says_a_sweep_is_partial(tmp_path):
                          timeout=300)
     assert res.returncode == 0, res.stderr.decode()[-800:]
     assert b"holds 2 of the sweep's 3 runs" in res.stderr
+
+
+def test_simulate_batch_warns_outside_the_box_once():
+    from ahvctl.sim.batch import simulate_batch
+
+    P = np.zeros((3, 7))
+    P[1, 2] = P[2, 0] = 0.3
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        simulate_batch("nominal", "ndobc", P, t_final=0.1)
+    box = [str(w.message) for w in caught if "outside" in str(w.message)]
+    assert box == ["2 of the 3 perturbations lie outside the paper's box "
+                   "|Delta| <= 0.25 (the first: row 1, D_S = 0.3)"]

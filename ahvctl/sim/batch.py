@@ -44,6 +44,7 @@ from ..blocks.observer import ndo_gains
 from ..blocks.trim import trim
 from ..constants import (
     DEFAULT_DT,
+    PAPER_PERTURBATION_BOUND,
     PERTURBATION_NAMES,
     SINGULAR_RTOL,
     STATE_NAMES,
@@ -282,9 +283,19 @@ def simulate_batch(scenario, controller="ndobc", perturbations=None, *,
                  "output points", "give fewer perturbations per call, a "
                  "shorter horizon or a longer step")
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")      # outside-the-box warnings
+        warnings.simplefilter("ignore")      # one warning for all, below
         for row in P:                        # validate (and warm the cache)
             branch_constants(row)
+    outside = np.abs(P) > PAPER_PERTURBATION_BOUND + 1e-12
+    if outside.any():
+        first = int(np.argmax(outside.any(axis=1)))
+        warnings.warn(
+            f"{int(outside.any(axis=1).sum())} of the {len(P)} "
+            f"perturbations lie outside the paper's box |Delta| <= "
+            f"{PAPER_PERTURBATION_BOUND} (the first: row {first}, "
+            + ", ".join(f"{PERTURBATION_NAMES[j]} = {P[first, j]:g}"
+                        for j in np.flatnonzero(outside[first])) + ")",
+            UserWarning, stacklevel=2)
     jobs = worker_count(jobs, len(P), "simulate_batch")
     if jobs == 1:
         parts = [run.run(P)]

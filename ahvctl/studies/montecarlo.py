@@ -25,6 +25,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -114,8 +115,10 @@ def _task(task):
 
     indices, P, controller, scenario, t_final, dt, spec = task
     sc = get_scenario(scenario)
-    b = simulate_batch(sc, spec=spec, perturbations=P, t_final=t_final,
-                       dt=dt)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")     # a study's box is its own
+        b = simulate_batch(sc, spec=spec, perturbations=P, t_final=t_final,
+                           dt=dt)
     # the signals run_metrics reads (an ok run's are all finite: the batch
     # engine checks every state and input)
     names = metric_signals(spec.actuators)

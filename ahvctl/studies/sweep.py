@@ -170,7 +170,10 @@ def _batch_block(task):
 
     indices, P, controller, scenario, t_final, dt, spec = task
     sc = get_scenario(scenario)
-    b = simulate_batch(sc, spec=spec, perturbations=P, t_final=t_final, dt=dt)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")     # a study's box is its own
+        b = simulate_batch(sc, spec=spec, perturbations=P, t_final=t_final,
+                           dt=dt)
     out = []
     names = metric_signals(spec.actuators)
     for i, index in enumerate(indices):
