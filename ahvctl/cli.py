@@ -556,7 +556,7 @@ def _cmd_sweep(args) -> int:
         deltas = np.vstack(parts)
         n = len(deltas) * len(args.controllers)
         where = args.scheduler or \
-            f"{args.jobs or os.cpu_count()} local processes"
+            f"{min(args.jobs or os.cpu_count() or 1, n)} local processes"
         print(f"ahvctl sweep: {len(deltas)} samples x "
               f"{len(args.controllers)} controllers = {n} runs of "
               f"{args.t_final:g} s ({args.scenario}) on {where}", flush=True)
