@@ -27,8 +27,8 @@ from ahvctl.tools.runner import (
 
 ENV = dict(os.environ, MPLBACKEND="Agg")
 CLI = [sys.executable, "-m", "ahvctl.cli"]
-MC = CLI + ["montecarlo", "--samples", "300", "--t-final", "40", "--seed",
-            "2", "--jobs", "2", "--controllers", "ndobc,baseline"]
+MC = CLI + ["montecarlo", "--samples", "1500", "--t-final", "100",
+            "--seed", "2", "--jobs", "2", "--controllers", "ndobc,baseline"]
 SWEEP = CLI + ["sweep", "--samples", "24", "--seed", "3", "--t-final", "30",
                "--controllers", "ndobc,baseline", "--jobs", "2", "--engine",
                "interconnect"]
@@ -120,7 +120,8 @@ def test_second_montecarlo_refused_and_kill9_leaves_no_worker(tmp_path):
         assert second.returncode == 1
         err = second.stderr.decode().strip().splitlines()
         assert len(err) == 1 and f"PID {proc.pid}" in err[0], err
-        assert len(group_left(proc.pid)) == 3      # parent and two workers
+        # still running: the parent and its two workers
+        assert proc.poll() is None and len(group_left(proc.pid)) == 3
         proc.kill()                                # kill -9, the parent only
         proc.communicate(timeout=30)
         deadline = time.time() + 5
@@ -134,8 +135,8 @@ def test_second_montecarlo_refused_and_kill9_leaves_no_worker(tmp_path):
                           capture_output=True, timeout=900)
     assert done.returncode == 0, done.stderr.decode()[-800:]
     rows = rows_of(part / "montecarlo.csv")
-    assert len(rows) == 600
-    assert len({(r["sample"], r["controller"]) for r in rows}) == 600
+    assert len(rows) == 3000
+    assert len({(r["sample"], r["controller"]) for r in rows}) == 3000
     assert not (part / LOCK_NAME).exists()
 
 
