@@ -395,3 +395,11 @@ def test_simulate_batch_warns_outside_the_box_once():
     box = [str(w.message) for w in caught if "outside" in str(w.message)]
     assert box == ["2 of the 3 perturbations lie outside the paper's box "
                    "|Delta| <= 0.25 (the first: row 1, D_S = 0.3)"]
+
+
+def test_a_bad_jobs_is_refused_by_the_studies(tmp_path):
+    for bad, error in ((0, InputError), ("2", InputTypeError)):
+        with pytest.raises(error, match="jobs must be"):
+            run_montecarlo(tmp_path / "mc", 2, t_final=2.0, jobs=bad,
+                           controllers=("ndobc",), progress=False)
+        assert not (tmp_path / "mc").exists()

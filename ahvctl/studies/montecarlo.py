@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import warnings
 from pathlib import Path
 
@@ -35,7 +34,9 @@ from ..errors import InputError, check_choice, check_choices
 from ..sim.metrics import METRIC_FIELDS
 from ..tools.lock import locks_output
 from ..tools.files import write_atomic
-from ..tools.memory import BYTES_PER_ROW, check_memory, run_bytes
+from ..tools.memory import (
+    BYTES_PER_ROW, check_memory, parallel_runs, run_bytes,
+)
 from ..tools.runner import RowFile, run_tasks, stop_signals
 from .records import (
     metric_signals, record, row_checks, study_spec, warm_batch,
@@ -199,7 +200,7 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
     T = time_grid(t_final, dt)
     if isinstance(samples, (int, np.integer)) and samples >= 1:
         runs = int(samples) * len(controllers)
-        check_memory(runs * BYTES_PER_ROW + (jobs or os.cpu_count() or 1)
+        check_memory(runs * BYTES_PER_ROW + parallel_runs(jobs)
                      * run_bytes(len(T)), f"{runs} runs ({samples} samples x "
                      f"{len(controllers)} controllers)",
                      "run fewer samples (--samples), or split the study")

@@ -49,7 +49,9 @@ from ..errors import (
 from ..sim.metrics import METRIC_FIELDS
 from ..sim.scenarios import get_scenario, run_scenario, warm_up
 from ..tools.lock import locks_output
-from ..tools.memory import BYTES_PER_ROW, check_memory, run_bytes
+from ..tools.memory import (
+    BYTES_PER_ROW, check_memory, parallel_runs, run_bytes,
+)
 from ..tools.solvers import DEFAULT_DT
 from .records import (
     TRACE_STRIDE, metric_signals, record, row_checks, study_spec,
@@ -294,7 +296,7 @@ def _check_sweep_memory(samples: int, controllers: int, points: int,
     runs = samples * controllers
     trace = 2 * 8 * (points // TRACE_STRIDE + 1)
     check_memory(runs * (BYTES_PER_ROW + trace)
-                 + (jobs or os.cpu_count() or 1) * run_bytes(points),
+                 + parallel_runs(jobs) * run_bytes(points),
                  f"a sweep of {runs} runs ({samples} samples x {controllers} "
                  f"controllers, {points} output points each)",
                  "run fewer samples (--samples), a shorter horizon "

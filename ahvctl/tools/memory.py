@@ -18,7 +18,7 @@ from ..errors import InputError
 
 __all__ = ["SIGNALS_PER_RUN", "BYTES_PER_ROW", "SHARE", "run_bytes",
            "available_memory", "check_memory", "MemoryEstimateError",
-           "format_bytes"]
+           "format_bytes", "parallel_runs"]
 
 #: Signals a run keeps per output point (states, inputs, estimates,
 #: commands, the integrator's own copies), 8 bytes each.
@@ -45,6 +45,15 @@ class MemoryEstimateError(InputError):
 def run_bytes(points: int) -> int:
     """Bytes of one run's output on a grid of ``points`` points."""
     return int(points) * SIGNALS_PER_RUN * 8
+
+
+def parallel_runs(jobs) -> int:
+    """How many runs a study's local workers hold at once: ``jobs`` when
+    it is a positive integer, else (None, or a value the runner will
+    refuse) every core."""
+    if isinstance(jobs, int) and not isinstance(jobs, bool) and jobs > 0:
+        return jobs
+    return os.cpu_count() or 1
 
 
 def format_bytes(n: float) -> str:
