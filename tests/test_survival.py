@@ -403,3 +403,67 @@ def test_a_bad_jobs_is_refused_by_the_studies(tmp_path):
             run_montecarlo(tmp_path / "mc", 2, t_final=2.0, jobs=bad,
                            controllers=("ndobc",), progress=False)
         assert not (tmp_path / "mc").exists()
+
+
+# -- stopping a study that runs on a Dask cluster -------------------------
+
+@pytest.fixture(scope="module")
+def dask_cluster(tmp_path_factory):
+    """A scheduler and two one-thread workers on loopback, as processes."""
+    import socket
+
+    pytest.importorskip("distributed")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    here = tmp_path_factory.mktemp("dask")
+    procs = [subprocess.Popen(
+        [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host",
+         "127.0.0.1", "--port", str(port), "--dashboard-address", ":0"],
+        env=ENV, cwd=here, stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL, start_new_session=True)]
+    for _ in range(2):
+        procs.append(subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_worker", address,
+             "--nthreads", "1", "--nworkers", "1", "--no-dashboard"],
+            env=ENV, cwd=here, stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL, start_new_session=True))
+    try:
+        from distributed import Client
+        with Client(address, timeout=60) as client:
+            client.wait_for_workers(2, timeout=120)
+        yield address
+    finally:
+        for p in procs:
+            if group_left(p.pid):
+                os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130),
+                                            (signal.SIGTERM, 143)])
+def test_stopping_a_dask_study(dask_cluster, tmp_path, signum, status):
+    """SIGINT / SIGTERM of a montecarlo on a Dask cluster: exit 130 / 143
+    within seconds, every finished row whole; --resume completes it."""
+    cmd = CLI + ["montecarlo", "--samples", "500", "--t-final", "100",
+                 "--seed", "2", "--controllers", "ndobc,baseline",
+                 "--scheduler", dask_cluster, "--out", str(tmp_path)]
+    proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, start_new_session=True)
+    wait_for_lines(tmp_path / "montecarlo.csv", 30, proc)
+    t0 = time.time()
+    os.killpg(proc.pid, signum)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == status, err.decode()[-800:]
+    assert time.time() - t0 < 10
+    assert "--resume" in err.decode().strip().splitlines()[-1]
+    rows = rows_of(tmp_path / "montecarlo.csv")
+    assert 0 < len(rows) < 1000
+    res = subprocess.run(cmd + ["--resume"], env=ENV, capture_output=True,
+                         timeout=900)
+    assert res.returncode == 0, res.stderr.decode()[-800:]
+    assert "TornRowWarning" not in res.stderr.decode()
+    rows = rows_of(tmp_path / "montecarlo.csv")
+    assert len({(r["sample"], r["controller"]) for r in rows}) == 1000
