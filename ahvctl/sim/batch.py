@@ -44,6 +44,7 @@ from ..blocks.observer import ndo_gains
 from ..blocks.trim import trim
 from ..constants import (
     DEFAULT_DT,
+    PAPER_PERTURBATION_BOUND,
     PERTURBATION_NAMES,
     SINGULAR_RTOL,
     STATE_NAMES,
@@ -52,6 +53,8 @@ from ..constants import (
 from ..errors import (
     EnvelopeError, InputError, SingularDecouplingError, UnsupportedBlockError,
 )
+from ..tools.memory import check_memory, run_bytes
+from ..tools.runner import end_with_parent, worker_count
 from ..model.codegen import compiled
 from ..model.equations import branch_constants, envelope_bounds
 from .loop import closed_loop, state_layout
@@ -245,6 +248,7 @@ def simulate_batch(scenario, controller="ndobc", perturbations=None, *,
     """
     spec = spec_from(controller, spec, **settings)
     spec.refuse("batch engine", SUPPORTED_PARTS)
+    worker_count(jobs, 1, "simulate_batch")       # refuse a bad jobs early
     if perturbations is None:
         raise InputError("perturbations: give an (n, 7) array (zeros for "
                          "the nominal plant)")
@@ -275,16 +279,30 @@ def simulate_batch(scenario, controller="ndobc", perturbations=None, *,
             _RUNS.clear()
         _RUNS[key] = run
     T = run.T
+    check_memory(len(P) * run_bytes(len(T)), f"{len(P)} runs of {len(T)} "
+                 "output points", "give fewer perturbations per call, a "
+                 "shorter horizon or a longer step")
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")      # outside-the-box warnings
+        warnings.simplefilter("ignore")      # one warning for all, below
         for row in P:                        # validate (and warm the cache)
             branch_constants(row)
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(P)))
+    outside = np.abs(P) > PAPER_PERTURBATION_BOUND + 1e-12
+    if outside.any():
+        first = int(np.argmax(outside.any(axis=1)))
+        warnings.warn(
+            f"{int(outside.any(axis=1).sum())} of the {len(P)} "
+            f"perturbations lie outside the paper's box |Delta| <= "
+            f"{PAPER_PERTURBATION_BOUND} (the first: row {first}, "
+            + ", ".join(f"{PERTURBATION_NAMES[j]} = {P[first, j]:g}"
+                        for j in np.flatnonzero(outside[first])) + ")",
+            UserWarning, stacklevel=2)
+    jobs = worker_count(jobs, len(P), "simulate_batch")
     if jobs == 1:
         parts = [run.run(P)]
     else:
         chunks = np.array_split(np.arange(len(P)), jobs)
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
+        with ProcessPoolExecutor(max_workers=jobs, initializer=end_with_parent,
+                                 initargs=(os.getpid(),)) as pool:
             parts = list(pool.map(run.run, [P[c] for c in chunks]))
     if len(parts) == 1:
         Y, Uo, status, t_fail, messages = parts[0]

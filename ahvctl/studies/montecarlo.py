@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -31,8 +32,15 @@ import numpy as np
 from ..constants import DEFAULT_DT, PAPER_PERTURBATION_BOUND, PERTURBATION_NAMES
 from ..errors import InputError, check_choice, check_choices
 from ..sim.metrics import METRIC_FIELDS
-from ..tools.runner import RowFile, run_tasks
-from .records import metric_signals, record, study_spec, warm_batch
+from ..tools.lock import locks_output
+from ..tools.files import write_atomic
+from ..tools.memory import (
+    BYTES_PER_ROW, check_memory, parallel_runs, run_bytes,
+)
+from ..tools.runner import RowFile, run_tasks, stop_signals
+from .records import (
+    metric_signals, record, row_checks, study_spec, warm_batch,
+)
 
 __all__ = ["DISTRIBUTIONS", "sample_perturbations", "wilson_interval",
            "run_montecarlo", "summarize", "montecarlo_figures", "CSV_FIELDS"]
@@ -73,6 +81,9 @@ def sample_perturbations(n: int, distribution: str = "uniform",
     check_choice("distribution", distribution, DISTRIBUTIONS)
     if not (isinstance(n, (int, np.integer)) and n >= 1):
         raise InputError(f"the number of samples must be at least 1, got {n!r}")
+    # the matrix and the sampler's temporaries (truncnorm: a few copies)
+    check_memory(4 * int(n) * len(PERTURBATION_NAMES) * 8, f"{n} samples",
+                 "draw fewer samples (--samples)")
     if not (math.isfinite(bound) and 0 < bound < 1):
         raise InputError(f"bound = {bound} must lie in (0, 1)")
     rng = np.random.default_rng(seed)
@@ -107,8 +118,10 @@ def _task(task):
 
     indices, P, controller, scenario, t_final, dt, spec = task
     sc = get_scenario(scenario)
-    b = simulate_batch(sc, spec=spec, perturbations=P, t_final=t_final,
-                       dt=dt)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")     # a study's box is its own
+        b = simulate_batch(sc, spec=spec, perturbations=P, t_final=t_final,
+                           dt=dt)
     # the signals run_metrics reads (an ok run's are all finite: the batch
     # engine checks every state and input)
     names = metric_signals(spec.actuators)
@@ -146,6 +159,7 @@ def _config(samples, distribution, bound, seed, scenario, controllers,
                if sensor_lag is not None else {})}
 
 
+@locks_output("montecarlo study")
 def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
                    bound: float = PAPER_PERTURBATION_BOUND, seed: int = 0,
                    scenario: str = "nominal",
@@ -183,16 +197,23 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
     base = study_spec(spec, actuators=actuators, sensors=sensors,
                       sensor_lag=sensor_lag)
     base.refuse("batch engine", SUPPORTED_PARTS)
-    P = sample_perturbations(samples, distribution, bound, seed)
     check_choices("controller", controllers, CONTROLLERS)
     get_scenario(scenario)
-    time_grid(t_final, dt)
+    T = time_grid(t_final, dt)
+    if isinstance(samples, (int, np.integer)) and samples >= 1:
+        runs = int(samples) * len(controllers)
+        check_memory(runs * BYTES_PER_ROW + parallel_runs(jobs)
+                     * run_bytes(len(T)), f"{runs} runs ({samples} samples x "
+                     f"{len(controllers)} controllers)",
+                     "run fewer samples (--samples), or split the study")
+    P = sample_perturbations(samples, distribution, bound, seed)
     out = Path(out_dir)
     rowfile = RowFile(out / "montecarlo.csv", CSV_FIELDS,
                       _config(samples, distribution, bound, seed, scenario,
                               controllers, t_final, dt, base.actuators,
                               base.sensors, base.sensor_lag),
-                      resume=resume)
+                      resume=resume,
+                      **row_checks(CSV_FIELDS, P, controllers))
     done = rowfile.done(lambda r: (int(r["sample"]), r["controller"]))
     tasks = []
     for c in controllers:
@@ -230,15 +251,20 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
         run_tasks(_task, tasks, on_result, jobs=jobs, scheduler=scheduler,
                   initializer=lambda: warm_batch(controllers),
                   on_lost=on_lost)
+    except BaseException:
+        rowfile.discard_if_empty()      # e.g. an unreachable scheduler
+        raise
     finally:
         if bar is not None:
             bar.close()
         rowfile.close()
     order = {c: n for n, c in enumerate(controllers)}
-    rows = rowfile.finish(lambda r: (int(r["sample"]), order[r["controller"]]))
-    summary = summarize(rows, controllers, config=rowfile.config)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    montecarlo_figures(rows, summary, out)
+    with stop_signals(total, total, "while writing the summary and figures"):
+        rows = rowfile.finish(lambda r: (int(r["sample"]),
+                                         order[r["controller"]]))
+        summary = summarize(rows, controllers, config=rowfile.config)
+        write_atomic(out / "summary.json", json.dumps(summary, indent=2))
+        montecarlo_figures(rows, summary, out)
     return rows
 
 

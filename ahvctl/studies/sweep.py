@@ -48,9 +48,13 @@ from ..errors import (
 )
 from ..sim.metrics import METRIC_FIELDS
 from ..sim.scenarios import get_scenario, run_scenario, warm_up
+from ..tools.lock import locks_output
+from ..tools.memory import (
+    BYTES_PER_ROW, check_memory, parallel_runs, run_bytes,
+)
 from ..tools.solvers import DEFAULT_DT
 from .records import (
-    TRACE_STRIDE, metric_signals, record, study_spec,
+    TRACE_STRIDE, metric_signals, record, row_checks, study_spec,
     warm_batch,
 )
 
@@ -95,6 +99,8 @@ def box_samples(n: int, seed: int = 0, method: str = "lhs",
     if not (isinstance(n, (int, np.integer)) and n >= 1):
         raise InputError(f"number of samples must be a positive integer, "
                          f"got {n!r}")
+    check_memory(2 * int(n) * len(PERTURBATION_NAMES) * 8, f"{n} samples",
+                 "draw fewer samples (--samples)")
     d = len(PERTURBATION_NAMES)
     if method == "lhs":
         sampler = qmc.LatinHypercube(d=d, seed=seed)
@@ -166,7 +172,10 @@ def _batch_block(task):
 
     indices, P, controller, scenario, t_final, dt, spec = task
     sc = get_scenario(scenario)
-    b = simulate_batch(sc, spec=spec, perturbations=P, t_final=t_final, dt=dt)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")     # a study's box is its own
+        b = simulate_batch(sc, spec=spec, perturbations=P, t_final=t_final,
+                           dt=dt)
     out = []
     names = metric_signals(spec.actuators)
     for i, index in enumerate(indices):
@@ -247,6 +256,7 @@ def run_sweep(deltas: np.ndarray, controllers: Sequence[str] = (
         check_choice("controller", c, CONTROLLERS)
     get_scenario(scenario)
     T = time_grid(t_final, dt)
+    _check_sweep_memory(len(deltas), len(controllers), len(T), jobs)
 
     n, nc = len(deltas), len(controllers)
     todo = {(i, c) for i in range(n) for c in controllers}
@@ -276,6 +286,21 @@ def run_sweep(deltas: np.ndarray, controllers: Sequence[str] = (
     return SweepResult(deltas=deltas, records=records,
                        time=T[::TRACE_STRIDE], traces=traces,
                        scenario=scenario)
+
+
+def _check_sweep_memory(samples: int, controllers: int, points: int,
+                        jobs) -> None:
+    """Refuse a sweep whose rows and kept error traces (every
+    TRACE_STRIDE-th point of V and h, for the figures), with a run per
+    worker, need more memory than there is."""
+    runs = samples * controllers
+    trace = 2 * 8 * (points // TRACE_STRIDE + 1)
+    check_memory(runs * (BYTES_PER_ROW + trace)
+                 + parallel_runs(jobs) * run_bytes(points),
+                 f"a sweep of {runs} runs ({samples} samples x {controllers} "
+                 f"controllers, {points} output points each)",
+                 "run fewer samples (--samples), a shorter horizon "
+                 "(--t-final) or a longer step (--dt)")
 
 
 def _warm_up(engine: str, controllers, dt: float) -> Callable:
@@ -321,6 +346,7 @@ def _sweep_tasks(deltas, todo, controllers, scenario, t_final, dt, spec,
     return tasks, keys
 
 
+@locks_output("sweep")
 def run_sweep_study(out_dir, deltas, controllers=("ndobc", "baseline",
                                                   "naive"), *,
                     scenario: str = "nominal", t_final: float = 100.0,
@@ -360,7 +386,11 @@ def run_sweep_study(out_dir, deltas, controllers=("ndobc", "baseline",
                    if base.sensor_lag else {}),
                 **({"sampling": sampling} if sampling else {}),
                 **(config or {})}
-    rows = RowFile(out / "sweep.csv", CSV_FIELDS, recorded, resume=resume)
+    from ..sim.prepare import time_grid
+    _check_sweep_memory(len(deltas), len(controllers),
+                        len(time_grid(t_final, dt)), jobs)
+    rows = RowFile(out / "sweep.csv", CSV_FIELDS, recorded, resume=resume,
+                   **row_checks(CSV_FIELDS, deltas, controllers))
     (out / "traces").mkdir(exist_ok=True)
     done = rows.done(lambda r: (int(r["sample"]), r["controller"]))
     todo = {(i, c) for i in range(len(deltas)) for c in controllers} - done
@@ -391,6 +421,9 @@ def run_sweep_study(out_dir, deltas, controllers=("ndobc", "baseline",
         run_tasks(work, tasks, on_result, jobs=jobs, scheduler=scheduler,
                   on_lost=on_lost,
                   initializer=_warm_up(engine, controllers, dt))
+    except BaseException:
+        rows.discard_if_empty()         # e.g. an unreachable scheduler
+        raise
     finally:
         rows.close()
     order = {c: n for n, c in enumerate(controllers)}
