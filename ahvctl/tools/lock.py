@@ -91,7 +91,7 @@ def locks_output(what: str):
 
     def decorate(study):
         @functools.wraps(study)
-        def locked(out_dir, *args, **kwargs):
+        def locked(out_dir=None, *args, **kwargs):
             if out_dir is None:
                 return study(out_dir, *args, **kwargs)
             with lock_directory(out_dir, what):
