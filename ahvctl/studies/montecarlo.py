@@ -197,6 +197,9 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
     base = study_spec(spec, actuators=actuators, sensors=sensors,
                       sensor_lag=sensor_lag)
     base.refuse("batch engine", SUPPORTED_PARTS)
+    # the figures' modules now, not in the stop window at the end: a signal
+    # during a compiled module's import is an ImportError, not a stop
+    _load_plotting()
     check_choices("controller", controllers, CONTROLLERS)
     get_scenario(scenario)
     T = time_grid(t_final, dt)
@@ -266,6 +269,14 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
         write_atomic(out / "summary.json", json.dumps(summary, indent=2))
         montecarlo_figures(rows, summary, out)
     return rows
+
+
+def _load_plotting() -> None:
+    """Import matplotlib (Agg) and pyplot now, before the figure stage."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.pyplot  # noqa: F401
 
 
 def _floats(rows, key):
