@@ -37,40 +37,58 @@ cli           the ``ahvctl`` command
 ============  ==================================================
 """
 
-from .blocks.actuators import ActuatorLimits, SensorNoise
-from .constants import (
-    CRUISE, DISTURBANCE_NAMES, INPUT_NAMES, NOMINAL, OUTPUT_NAMES,
-    PERTURBATION_NAMES, STATE_NAMES,
-)
-from .blocks.controllers import Gains, check_gains, controller_system
-from .errors import (
-    AhvctlError, ChoiceError, EnvelopeError, HurwitzError, InputError,
-    InputTypeError, ScheduleFallbackWarning, SimulationError,
-    SingularDecouplingError, TrimError,
-)
 from .analysis.linear import (
-    closed_loop_linearization, controllability_rank, dc_gains, eigenvalue_table,
-    eq23_residuals, linearize_scaled, name_modes, open_loop_linearization,
+    closed_loop_linearization,
+    controllability_rank,
+    dc_gains,
+    eigenvalue_table,
+    eq23_residuals,
+    linearize_scaled,
+    name_modes,
+    open_loop_linearization,
     reference_model,
 )
-from .tools.interconnect import ScheduledInterconnect, declare_feedthrough, scheduled
-from .sim.loop import closed_loop, loop_with_estimate_input
-from .sim.metrics import RunMetrics, run_metrics
-from .model.equations import equations_of_motion, symbolic_model
+from .blocks.actuators import ActuatorLimits, SensorNoise
+from .blocks.controllers import Gains, check_gains, controller_system
+from .blocks.discrete import (
+    discrete_controller_system,
+    discrete_observer_system,
+)
 from .blocks.observer import observer_system, remark3_initial_state
 from .blocks.plant import plant_system
-from .sim.scenarios import SCENARIOS, Scenario, get_scenario, run_scenario
-from .sim.batch import BatchResult, simulate_batch
-from .blocks.discrete import (
-    discrete_controller_system, discrete_observer_system,
-)
 from .blocks.sensor_lag import SensorLag
-from .sim.loop import SampledLoop, sampled_loop
-from .sim.sampled import simulate_sampled
-from .sim.spec import LoopSpec
-from .sim.simulate import simulate
-from .tools.solvers import RK4
 from .blocks.trim import Trim, trim
+from .constants import (
+    CRUISE,
+    DISTURBANCE_NAMES,
+    INPUT_NAMES,
+    NOMINAL,
+    OUTPUT_NAMES,
+    PERTURBATION_NAMES,
+    STATE_NAMES,
+)
+from .errors import (
+    AhvctlError,
+    ChoiceError,
+    EnvelopeError,
+    HurwitzError,
+    InputError,
+    InputTypeError,
+    ScheduleFallbackWarning,
+    SimulationError,
+    SingularDecouplingError,
+    TrimError,
+)
+from .model.equations import equations_of_motion, symbolic_model
+from .sim.batch import BatchResult, simulate_batch
+from .sim.loop import SampledLoop, closed_loop, loop_with_estimate_input, sampled_loop
+from .sim.metrics import RunMetrics, run_metrics
+from .sim.sampled import simulate_sampled
+from .sim.scenarios import SCENARIOS, Scenario, get_scenario, run_scenario
+from .sim.simulate import simulate
+from .sim.spec import LoopSpec
+from .tools.interconnect import ScheduledInterconnect, declare_feedthrough, scheduled
+from .tools.solvers import RK4
 
 __version__ = "0.1.0"
 

@@ -373,8 +373,8 @@ def _cmd_linearize(args) -> int:
 
 
 def _cmd_reproduce(args) -> int:
-    from .sim.scenarios import SCENARIOS
     from .sim.prepare import time_grid
+    from .sim.scenarios import SCENARIOS
     from .studies.reproduce import PAPER_STUDIES, metrics_table, reproduce
 
     for name in PAPER_STUDIES:      # check the grid before running anything
@@ -403,8 +403,8 @@ CSV_COLUMNS = ("time",) + STATE_NAMES + INPUT_NAMES + W_HAT + (
 
 def _cmd_simulate(args) -> int:
     from .sim.metrics import run_metrics
-    from .sim.scenarios import get_scenario, run_scenario
     from .sim.prepare import time_grid
+    from .sim.scenarios import get_scenario, run_scenario
 
     sc = get_scenario(args.scenario)
     time_grid(args.t_final or sc.t_final, args.dt)

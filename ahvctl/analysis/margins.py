@@ -31,14 +31,14 @@ import control as ct
 import numpy as np
 
 from ..blocks.ldo import linear_observer_system
-from ..errors import InputError, LoopSpecError, check_choice
-from ..sim.spec import LoopSpec
 from ..constants import (
     COMMAND_NAMES,
     INPUT_NAMES,
     STATE_NAMES,
     XBAR_INDEX,
 )
+from ..errors import InputError, LoopSpecError, check_choice
+from ..sim.spec import LoopSpec
 
 __all__ = ["LoopMargins", "loop_margins", "broken_loop", "margins_table",
            "simultaneous_disk_margin",
@@ -444,5 +444,6 @@ def margins_figure(controllers, path, actuators=None, dpi: int = 100, *,
 
 # The simulated margins live in their own module; also importable here.
 from .simulated_margins import (  # noqa: E402
-    simulated_delay_margin, simulated_gain_margin,
+    simulated_delay_margin,
+    simulated_gain_margin,
 )

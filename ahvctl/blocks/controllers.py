@@ -69,8 +69,8 @@ from ..errors import (
 from ..model.codegen import compiled, resolve_backend
 from ..model.equations import branch_constants, envelope_bounds, envelope_violation
 from ..model.numeric import nominal_lie_terms
-from ..tools.decoupling import decoupling_singular
 from ..tools.declarations import declare_feedthrough
+from ..tools.decoupling import decoupling_singular
 
 __all__ = ["law_coefficients", "controller_system", "Gains", "check_gains",
            "HurwitzError",

@@ -128,11 +128,19 @@ from math import copysign, sqrt
 import control as ct
 import numpy as np
 
-from ..errors import InputError, check_choice
 from ..constants import (
-    DEFAULT_DT, INPUT_NAMES, NDO_L, NDO_LAMBDA, NDO_STATES, STATE_NAMES,
-    W_DOT_HAT, XBAR_HAT, XBAR_INDEX, XBAR_NAMES,
+    DEFAULT_DT,
+    INPUT_NAMES,
+    NDO_L,
+    NDO_LAMBDA,
+    NDO_STATES,
+    STATE_NAMES,
+    W_DOT_HAT,
+    XBAR_HAT,
+    XBAR_INDEX,
+    XBAR_NAMES,
 )
+from ..errors import InputError, check_choice
 from ..model.numeric import nominal_rhs
 from ..tools.declarations import declare_feedthrough
 from .controllers import Gains, controller_system

@@ -25,10 +25,10 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-from ..model.codegen import compiled, resolve_backend
 from ..constants import DISTURBANCE_NAMES, INPUT_NAMES, PERTURBATION_NAMES, STATE_NAMES
-from ..tools.declarations import declare_feedthrough
+from ..model.codegen import compiled, resolve_backend
 from ..model.equations import branch_constants, branch_index, validate_perturbations
+from ..tools.declarations import declare_feedthrough
 
 __all__ = ["PLANT_INPUTS", "plant_rhs", "plant_system"]
 

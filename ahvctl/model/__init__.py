@@ -15,10 +15,10 @@
 ``numeric``.
 """
 
+from ..tools.decoupling import decoupling_singular  # noqa: F401
 from .equations import *  # noqa: F401,F403
 from .equations import __all__ as _eq_all
 from .numeric import *  # noqa: F401,F403
 from .numeric import __all__ as _num_all
-from ..tools.decoupling import decoupling_singular  # noqa: F401
 
 __all__ = list(_eq_all) + list(_num_all) + ["decoupling_singular"]

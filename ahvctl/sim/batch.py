@@ -37,9 +37,11 @@ import control as ct
 import numpy as np
 
 from ..blocks.actuators import (
-    ActuatorLimits, BandLimitedNoise, check_trim_within,
+    ActuatorLimits,
+    BandLimitedNoise,
+    check_trim_within,
 )
-from ..blocks.controllers import GAIN_NAMES, Gains, law_coefficients, control_law
+from ..blocks.controllers import GAIN_NAMES, Gains, control_law, law_coefficients
 from ..blocks.observer import ndo_gains
 from ..blocks.trim import trim
 from ..constants import (
@@ -51,18 +53,25 @@ from ..constants import (
     W_HAT,
 )
 from ..errors import (
-    EnvelopeError, InputError, SingularDecouplingError, UnsupportedBlockError,
+    EnvelopeError,
+    InputError,
+    SingularDecouplingError,
+    UnsupportedBlockError,
 )
-from ..tools.memory import check_memory, run_bytes
-from ..tools.runner import end_with_parent, worker_count
 from ..model.codegen import compiled
 from ..model.equations import branch_constants, envelope_bounds
+from ..tools.memory import check_memory, run_bytes
+from ..tools.runner import end_with_parent, worker_count
 from .loop import closed_loop, state_layout
-from .spec import CONTROLLERS, LoopSpec, spec_from
-from .scenarios import get_scenario
 from .prepare import (
-    check_step, initial_state, loop_inputs, plant_state_index, time_grid,
+    check_step,
+    initial_state,
+    loop_inputs,
+    plant_state_index,
+    time_grid,
 )
+from .scenarios import get_scenario
+from .spec import CONTROLLERS, LoopSpec, spec_from
 
 __all__ = ["simulate_batch", "BatchResult", "RunView", "STATUSES"]
 
@@ -362,7 +371,7 @@ class _Run:
     def build(cls, loop, spec, T, T_in, U, jumps, dt, X0, resolve_switches):
         """The fused loop's arrays for ``loop`` (built from ``spec``): its
         flags from the spec, its state offsets from the named layout."""
-        from . import fused      # binds the compiled kernels: not at import
+        from . import fused  # binds the compiled kernels: not at import
 
         cm = compiled()
         compensation = CONTROLLERS[spec.controller]

@@ -16,10 +16,16 @@ read, linted and run without numba.
 import numpy as np
 
 from ..blocks.kernels import (  # noqa: F401 - the generated module's names
-    N_LIE, N_XC, THRUST_SWITCH, control_law_to, elevator_rate_k,
-    elevator_rhs_to, ndo_rhs_to, plant_rhs_to, x_calls_to,
+    N_LIE,
+    N_XC,
+    THRUST_SWITCH,
+    control_law_to,
+    elevator_rate_k,
+    elevator_rhs_to,
+    ndo_rhs_to,
+    plant_rhs_to,
+    x_calls_to,
 )
-
 
 __all__ = ["run_loop_k", "loop_signals_to", "loop_rhs_to", "lag_output_to",
            "lag_rhs_to", "CFG_NDO", "CFG_ACT", "CFG_NOISE", "CFG_NDO_CMD",

@@ -38,17 +38,26 @@ from dataclasses import dataclass, field
 import control as ct
 
 from ..blocks.actuators import (
-    COMMANDED, MEASURED, elevator_system, engine_limit_system, sensor_system,
+    COMMANDED,
+    MEASURED,
+    elevator_system,
+    engine_limit_system,
+    sensor_system,
 )
 from ..blocks.controllers import Gains, controller_system
 from ..blocks.discrete import (
-    discrete_controller_system, discrete_observer_system,
+    discrete_controller_system,
+    discrete_observer_system,
 )
 from ..blocks.observer import observer_system
 from ..blocks.plant import plant_system
 from ..blocks.sensor_lag import sensor_lag_system
 from ..constants import (
-    COMMAND_NAMES, DEFAULT_DT, DISTURBANCE_NAMES, INPUT_NAMES, STATE_NAMES,
+    COMMAND_NAMES,
+    DEFAULT_DT,
+    DISTURBANCE_NAMES,
+    INPUT_NAMES,
+    STATE_NAMES,
     W_HAT,
 )
 from ..errors import InputError, LoopSpecError

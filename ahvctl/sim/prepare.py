@@ -14,13 +14,13 @@ import math
 import control as ct
 import numpy as np
 
+from ..blocks.actuators import COMMANDED
 from ..blocks.observer import plant_state_of, remark3_initial_state
-from ..model.equations import thrust_switch
+from ..constants import INPUT_NAMES, STATE_NAMES, W_HAT
 from ..errors import InputError, LoopSpecError
+from ..model.equations import thrust_switch
 from ..tools.declarations import start_of
 from ..tools.memory import MemoryEstimateError, check_memory, run_bytes
-from ..constants import INPUT_NAMES, STATE_NAMES, W_HAT
-from ..blocks.actuators import COMMANDED
 
 __all__ = ["time_grid", "sample_signal", "loop_inputs", "initial_state",
            "plant_state_index", "rk4_switches", "check_step",

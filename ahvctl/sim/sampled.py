@@ -60,11 +60,19 @@ import numpy as np
 
 from ..blocks.actuators import MEASURED, check_trim_within
 from ..blocks.discrete import (  # noqa: F401 - the discrete blocks, also here
-    check_sample_time, discrete_controller_system, discrete_observer_system,
-    implicit_ndo_estimates, implicit_ndo_step, known_part,
+    check_sample_time,
+    discrete_controller_system,
+    discrete_observer_system,
+    implicit_ndo_estimates,
+    implicit_ndo_step,
+    known_part,
 )
 from ..constants import (
-    COMMAND_NAMES, DEFAULT_COMMAND, DEFAULT_DT, DISTURBANCE_NAMES, STATE_NAMES,
+    COMMAND_NAMES,
+    DEFAULT_COMMAND,
+    DEFAULT_DT,
+    DISTURBANCE_NAMES,
+    STATE_NAMES,
 )
 from ..errors import InputError, LoopSpecError, SimulationError, diverged
 from ..tools.declarations import feedthrough
@@ -73,9 +81,13 @@ from ..tools.solvers import RK4
 from .loop import SAMPLED_DIAGRAM, SampledLoop, sampled_loop
 from .prepare import (
     check_step,
-    initial_state, output_order, rk4_switches, sample_signal, time_grid,
+    initial_state,
+    output_order,
+    rk4_switches,
+    sample_signal,
+    time_grid,
 )
-from .spec import LoopSpec, as_spec
+from .spec import LoopSpec, spec_from
 
 __all__ = ["simulate_sampled", "DIAGRAM", "SampledLoop", "sampled_loop",
            "check_sample_time", "discrete_controller_system",
@@ -151,9 +163,7 @@ def simulate_sampled(controller="ndobc", *, spec: LoopSpec | None = None,
     if loop is None:
         if spec is None and not isinstance(controller, LoopSpec):
             settings.setdefault("sample_time", DEFAULT_DT)
-            spec = as_spec(None, controller=controller, **settings)
-        else:
-            spec = as_spec(controller if spec is None else spec, **settings)
+        spec = spec_from(controller, spec, **settings)
         if not spec.sampled:
             spec = spec.replace(sample_time=DEFAULT_DT)
         Ts = spec.sample_time

@@ -25,8 +25,11 @@ from ..tools.solvers import RK4
 from .loop import closed_loop
 from .prepare import (
     check_step,
+    initial_state,
+    loop_inputs,
     rk4_switches,
-    initial_state, loop_inputs, sample_signal, time_grid,
+    sample_signal,
+    time_grid,
     with_estimates,
 )
 from .sampled import simulate_sampled

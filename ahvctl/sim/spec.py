@@ -37,7 +37,10 @@ from ..blocks.controllers import Gains
 from ..blocks.sensor_lag import SensorLag
 from ..constants import NDO_L, NDO_LAMBDA
 from ..errors import (
-    LoopSpecError, LoopSpecTypeError, UnsupportedBlockError, check_choice,
+    LoopSpecError,
+    LoopSpecTypeError,
+    UnsupportedBlockError,
+    check_choice,
 )
 
 __all__ = ["LoopSpec", "as_spec", "spec_from", "CONTROLLERS", "OBSERVER_INPUTS",

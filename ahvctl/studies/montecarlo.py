@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import json
 import math
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -32,14 +31,20 @@ import numpy as np
 from ..constants import DEFAULT_DT, PAPER_PERTURBATION_BOUND, PERTURBATION_NAMES
 from ..errors import InputError, check_choice, check_choices
 from ..sim.metrics import METRIC_FIELDS
-from ..tools.lock import locks_output
 from ..tools.files import write_atomic
+from ..tools.lock import locks_output
 from ..tools.memory import (
-    BYTES_PER_ROW, check_memory, parallel_runs, run_bytes,
+    BYTES_PER_ROW,
+    check_memory,
+    parallel_runs,
+    run_bytes,
 )
 from ..tools.runner import RowFile, run_tasks, stop_signals
 from .records import (
-    metric_signals, record, row_checks, study_spec, warm_batch,
+    batch_records,
+    row_checks,
+    study_spec,
+    warm_batch,
 )
 
 __all__ = ["DISTRIBUTIONS", "sample_perturbations", "wilson_interval",
@@ -111,28 +116,10 @@ def wilson_interval(k: int, n: int, confidence_level: float = 0.95
 
 def _task(task):
     """Run one block of samples with one controller: its CSV rows (the
-    records of :func:`ahvctl.studies.records.record`, from views of the
-    batch engine's runs: no TimeResponseData per run)."""
-    from ..sim.batch import simulate_batch
-    from ..sim.scenarios import get_scenario
-
-    indices, P, controller, scenario, t_final, dt, spec = task
-    sc = get_scenario(scenario)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")     # a study's box is its own
-        b = simulate_batch(sc, spec=spec, perturbations=P, t_final=t_final,
-                           dt=dt)
-    # the signals run_metrics reads (an ok run's are all finite: the batch
-    # engine checks every state and input)
-    names = metric_signals(spec.actuators)
+    sweep's records, :func:`ahvctl.studies.records.batch_records`, under
+    this study's column names)."""
     rows = []
-    for i, index in enumerate(indices):
-        if b.status[i] == "ok":
-            rec, _ = record(index, P[i], controller, sc, b.view(i, names),
-                            actuators=spec.actuators)
-        else:
-            rec, _ = record(index, P[i], controller, sc, failure=(
-                str(b.status[i]), float(b.t_fail[i]), b.messages[i]))
+    for rec, _ in batch_records(*task):
         row = dict(rec)
         row["status"] = row.pop("outcome")
         row["max_err_V"] = row["max_error_last20_V"]

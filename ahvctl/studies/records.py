@@ -9,6 +9,7 @@ many perturbed plants.  :func:`study_spec` is the loop: a
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -16,7 +17,7 @@ from ..constants import PERTURBATION_NAMES
 from ..sim.metrics import METRIC_FIELDS, run_metrics
 from ..sim.spec import LoopSpec, spec_from
 
-__all__ = ["study_spec", "record", "metric_names", "metric_signals",
+__all__ = ["study_spec", "record", "batch_records", "metric_names", "metric_signals",
            "METRIC_SIGNALS", "TRACE_STRIDE", "warm_batch", "row_checks",
            "TEXT_FIELDS"]
 
@@ -114,3 +115,29 @@ def row_checks(fields, samples, controllers) -> dict:
                         f"study's design has {samples[i, j]!r}")
         return None
     return {"types": types, "key": key, "check": check}
+
+
+def batch_records(indices, P, controller, scenario, t_final, dt,
+                  spec) -> list:
+    """The rows ``(record, trace)`` of a block of samples run with one
+    controller on the batch engine (views of its runs: no
+    TimeResponseData per run; an ok run's signals are all finite, the
+    engine checks every state and input)."""
+    from ..sim.batch import simulate_batch
+    from ..sim.scenarios import get_scenario
+
+    sc = get_scenario(scenario)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")     # a study's box is its own
+        b = simulate_batch(sc, spec=spec, perturbations=P, t_final=t_final,
+                           dt=dt)
+    names = metric_signals(spec.actuators)
+    out = []
+    for i, index in enumerate(indices):
+        if b.status[i] == "ok":
+            out.append(record(index, P[i], controller, sc, b.view(i, names),
+                              actuators=spec.actuators))
+        else:
+            out.append(record(index, P[i], controller, sc, failure=(
+                str(b.status[i]), float(b.t_fail[i]), b.messages[i])))
+    return out

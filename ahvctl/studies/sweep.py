@@ -50,11 +50,18 @@ from ..sim.metrics import METRIC_FIELDS
 from ..sim.scenarios import get_scenario, run_scenario, warm_up
 from ..tools.lock import locks_output
 from ..tools.memory import (
-    BYTES_PER_ROW, check_memory, parallel_runs, run_bytes,
+    BYTES_PER_ROW,
+    check_memory,
+    parallel_runs,
+    run_bytes,
 )
 from ..tools.solvers import DEFAULT_DT
 from .records import (
-    TRACE_STRIDE, metric_signals, record, row_checks, study_spec,
+    TRACE_STRIDE,
+    batch_records,
+    record,
+    row_checks,
+    study_spec,
     warm_batch,
 )
 
@@ -168,24 +175,7 @@ def _one_run(task):
 
 def _batch_block(task):
     """Run a block of samples with one controller on the batch engine."""
-    from ..sim.batch import simulate_batch
-
-    indices, P, controller, scenario, t_final, dt, spec = task
-    sc = get_scenario(scenario)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")     # a study's box is its own
-        b = simulate_batch(sc, spec=spec, perturbations=P, t_final=t_final,
-                           dt=dt)
-    out = []
-    names = metric_signals(spec.actuators)
-    for i, index in enumerate(indices):
-        if b.status[i] == "ok":         # a view: no TimeResponseData per run
-            out.append(record(index, P[i], controller, sc,
-                              b.view(i, names), actuators=spec.actuators))
-        else:
-            out.append(record(index, P[i], controller, sc, failure=(
-                str(b.status[i]), float(b.t_fail[i]), b.messages[i])))
-    return out
+    return batch_records(*task)
 
 
 def run_sweep(deltas: np.ndarray, controllers: Sequence[str] = (

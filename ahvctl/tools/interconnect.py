@@ -85,7 +85,9 @@ from packaging.version import Version
 
 from ..errors import ScheduleFallbackWarning, wrong_type
 from .declarations import (  # noqa: F401 - re-exported
-    FEEDTHROUGH_ATTRIBUTE, declare_feedthrough, feedthrough,
+    FEEDTHROUGH_ATTRIBUTE,
+    declare_feedthrough,
+    feedthrough,
 )
 from .declarations import block_feedthrough as _block_feedthrough
 

@@ -20,7 +20,6 @@ import json
 import math
 import os
 import signal
-
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path

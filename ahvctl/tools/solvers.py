@@ -41,7 +41,6 @@ from scipy.integrate._ivp.common import warn_extraneous
 
 from ..errors import InputError, diverged
 
-
 __all__ = ["DEFAULT_DT", "RK4"]
 
 #: Default step size of :class:`RK4` in units of the time variable (s):
