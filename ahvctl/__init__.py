@@ -56,6 +56,7 @@ from .blocks.discrete import (
 )
 from .blocks.observer import observer_system, remark3_initial_state
 from .blocks.plant import plant_system
+from .blocks.faults import FAULT_KINDS, Fault
 from .blocks.sensor_lag import SensorLag
 from .blocks.trim import Trim, trim
 from .constants import (
@@ -119,7 +120,7 @@ __all__ = [
     # the loop's specification
     "LoopSpec",
     # actuators and sensors
-    "ActuatorLimits", "SensorNoise", "SensorLag",
+    "ActuatorLimits", "SensorNoise", "SensorLag", "Fault", "FAULT_KINDS",
     # the sampled-data loop
     "SampledLoop", "sampled_loop", "simulate_sampled",
     "discrete_observer_system", "discrete_controller_system",

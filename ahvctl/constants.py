@@ -35,6 +35,7 @@ __all__ = [
     "GAINS_V",
     "INPUT_NAMES",
     "INPUT_UNITS",
+    "JUMP_SHIFT",
     "NDO_L",
     "NDO_LAMBDA",
     "NOMINAL",
@@ -133,6 +134,10 @@ CRUISE = MappingProxyType({"V": 15060.0, "h": 110_000.0})
 DEFAULT_COMMAND = (15180.0, 112000.0)
 #: Default step of the fixed-step RK4 and of the output grid [s].
 DEFAULT_DT = 0.01
+#: A disturbance jump at a breakpoint b, and a fault that jumps at its time
+#: t, act from b + JUMP_SHIFT (resp. t + JUMP_SHIFT) [s]: off the output
+#: grid, and the RK4 steps are split around them.
+JUMP_SHIFT = 1e-5
 
 #: Region in which the curve fits of the model are used by ahvctl: trims
 #: outside it are rejected, and a simulation leaving it is reported.  The

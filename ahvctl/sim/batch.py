@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
+from ..blocks.faults import fault_table, fault_value_k
 from ..blocks.actuators import (
     ActuatorLimits,
     BandLimitedNoise,
@@ -66,8 +67,11 @@ from .loop import closed_loop, state_layout
 from .prepare import (
     check_step,
     initial_state,
+    input_at,
+    loop_events,
     loop_inputs,
     plant_state_index,
+    switch_times,
     time_grid,
 )
 from .scenarios import get_scenario
@@ -93,10 +97,14 @@ class BatchResult:
     states : ndarray (n, m, 7)
         Plant states (order STATE_NAMES); NaN after a failure.
     inputs : ndarray (n, m, 2)
-        Plant inputs ``delta_e, beta_c`` (after the actuators).
+        ``delta_e, beta_c`` after the actuators (what the plant receives
+        without faults).
     commands : ndarray (n, m, 2)
         Controller outputs ``delta_e_cmd, beta_c_cmd`` (= inputs with ideal
         actuators).
+    effective : ndarray (n, m, 2)
+        What the plant receives, ``delta_e_eff, beta_c_eff`` (= inputs
+        without surface or engine faults).
     loop_states : ndarray (n, m, nx)
         Every state of the loop, labels ``state_labels``.
     status : ndarray (n,) of str
@@ -121,6 +129,8 @@ class BatchResult:
     state_labels: list
     name: str = ""
     actuators: ActuatorLimits | None = None
+    effective: np.ndarray | None = None
+    faulty_inputs: bool = False
     _rate: np.ndarray | None = field(default=None, repr=False)
 
     def _rows(self, i: int) -> dict:
@@ -139,6 +149,9 @@ class BatchResult:
                     beta_c_cmd=self.commands[i, :, 1])
         if self.actuators is not None:
             rows["delta_e_rate"] = self._rate[i]
+        if self.faulty_inputs:
+            rows.update(delta_e_eff=self.effective[i, :, 0],
+                        beta_c_eff=self.effective[i, :, 1])
         return rows
 
     def response(self, i: int) -> ct.TimeResponseData:
@@ -191,9 +204,10 @@ class RunView:
 #: What the batch engine runs beyond the plant and a named controller
 #: (:meth:`ahvctl.sim.spec.LoopSpec.parts`), and the blocks its fused loop
 #: has kernels for (:func:`ahvctl.sim.loop.state_layout` names).
-SUPPORTED_PARTS = frozenset({"actuators", "sensors", "sensor_lag"})
+SUPPORTED_PARTS = frozenset({"actuators", "sensors", "sensor_lag", "faults"})
 KERNEL_BLOCKS = frozenset({"plant", "ndo", "controller", "elevator",
-                           "engine_limit", "sensors", "sensor_lag"})
+                           "engine_limit", "sensors", "sensor_lag",
+                           "actuator_faults", "sensor_faults"})
 
 
 def _check_blocks(loop) -> None:
@@ -279,6 +293,8 @@ def simulate_batch(scenario, controller="ndobc", perturbations=None, *,
                                      sc.breakpoints, resolve_switches)
         loop = closed_loop(spec, backend="numba")
         _check_blocks(loop)
+        if resolve_switches:
+            jumps = switch_times(jumps, loop, T[-1])
         tp = trim()
         if spec.actuators is not None:
             check_trim_within(spec.actuators, *tp.u)
@@ -328,10 +344,11 @@ def simulate_batch(scenario, controller="ndobc", perturbations=None, *,
     plant = run.layout["plant"]
     return BatchResult(
         time=T, states=Y[:, :, plant], inputs=Uo[:, :, :2],
-        commands=Uo[:, :, 2:], loop_states=Y, status=status, t_fail=t_fail,
+        commands=Uo[:, :, 2:4], loop_states=Y, status=status, t_fail=t_fail,
         messages=messages, perturbations=P,
         state_labels=list(run.state_labels), name=run.name,
-        actuators=spec.actuators, _rate=rate)
+        actuators=spec.actuators, effective=Uo[:, :, 4:6],
+        faulty_inputs="actuator_faults" in run.block_names, _rate=rate)
 
 
 def _surface_rates(delta, r, limits):
@@ -366,6 +383,7 @@ class _Run:
     dt: float
     layout: dict
     state_labels: list = field(default_factory=list)
+    block_names: tuple = ()
 
     @classmethod
     def build(cls, loop, spec, T, T_in, U, jumps, dt, X0, resolve_switches):
@@ -417,12 +435,17 @@ class _Run:
                             (fused.CFG_LAG_AT, "sensor_lag")):
             if block in layout:
                 cfg[flag] = layout[block].start
+        faults, stops = _fault_arrays(loop, spec, layout, T[-1])
+        cfg[fused.CFG_FAULTS] = len(spec.faults) > 0
+        cfg[fused.CFG_SENSOR_FAULTS] = any(f.target == "sensor"
+                                           for f in spec.faults)
         beta = plant_state_index(loop.state_labels, "beta")
         arrays = dict(cfg=cfg, c_lo=c_lo, c_hi=c_hi, k0=k0, k1=k1, k2=k2,
                       gains=np.array(gvals),
                       weights=np.array(weights, dtype=float).reshape(-1, 3),
                       envelope=envelope_bounds(), act=act, bias=bias, ts=ts,
-                      lag=np.asarray(lag, dtype=float))
+                      lag=np.asarray(lag, dtype=float), faults=faults,
+                      stops=stops)
         return cls(name=loop.name, spec=spec, compensation=compensation,
                    gvals=gvals, arrays=arrays, T=T,
                    T_in=np.asarray(T_in, dtype=float),
@@ -430,7 +453,8 @@ class _Run:
                    noise_table=table, jumps=np.array(jumps, dtype=float),
                    beta_index=-1 if (beta is None or not resolve_switches)
                    else int(beta), dt=float(dt), layout=layout,
-                   state_labels=list(loop.state_labels))
+                   state_labels=list(loop.state_labels),
+                   block_names=tuple(b.name for b in loop.syslist))
 
     def run(self, P: np.ndarray):
         kernel = compiled().module.run_loop_k
@@ -439,7 +463,7 @@ class _Run:
         # every row is written when a run is ok, its failure below says
         # which are NaN otherwise
         Y = np.empty((n, m, nx))
-        Uo = np.empty((n, m, 4))
+        Uo = np.empty((n, m, 6))
         status = np.empty(n, dtype=object)
         t_fail = np.full(n, np.nan)
         messages = []
@@ -456,7 +480,8 @@ class _Run:
                         a["c_lo"], a["c_hi"], a["k0"], a["k1"], a["k2"],
                         a["gains"], a["weights"], a["envelope"],
                         SINGULAR_RTOL, a["act"], self.noise_table, a["ts"],
-                        a["bias"], a["lag"], self.dt, self.jumps,
+                        a["bias"], a["lag"], a["faults"], a["stops"],
+                        self.dt, self.jumps,
                         self.beta_index, _MARGIN, Yi, Ui, progress, fail_y)
                     error = None
                 except (ArithmeticError, ValueError) as exc:
@@ -504,7 +529,11 @@ class _Run:
             x = x.copy()
             lagged = [STATE_NAMES.index(n) for n in lag.states]
             x[lagged] = y[self.layout["sensor_lag"]]
-        yr = _ufun(self.T_in, self.U, t)[:2]
+        ftab = self.arrays["faults"]
+        if any(f.target == "sensor" for f in self.spec.faults):
+            x = np.array([fault_value_k(t, float(x[j]), 2.0 + j, ftab, y,
+                                        len(ftab)) for j in range(7)])
+        yr = input_at(self.T_in, self.U, t)[:2]
         w_hat = (y[self.layout["ndo"]][:6].tolist()
                  if self.compensation != "none" else None)
         try:
@@ -515,8 +544,25 @@ class _Run:
         return "control law failed"          # pragma: no cover
 
 
-def _ufun(T_in, U, t):
-    """python-control's input interpolation (as its ``ufun``)."""
-    idx = np.clip(np.searchsorted(T_in, t, side="left"), 1, len(T_in) - 1)
-    f = (t - T_in[idx - 1]) / (T_in[idx] - T_in[idx - 1])
-    return U[..., idx - 1] * (1. - f) + U[..., idx] * f
+def _fault_arrays(loop, spec, layout, t_final):
+    """The fault table of the fused loop (hold columns indexing the loop's
+    state) and its stops (time, fault row), in the order of the loop's
+    resets (:func:`ahvctl.sim.prepare.loop_events`, as RK4 applies
+    them)."""
+    rows = {id(f): i for i, f in enumerate(spec.faults)}
+    hold_at, owner = {}, {}
+    for block in loop.syslist:
+        mine = getattr(block, "faults", None)
+        if mine is None or block.name not in layout:
+            continue
+        start = layout[block.name].start
+        k = 0
+        for f in mine:
+            if f.holds:
+                hold_at[rows[id(f)]] = start + k
+                owner[(block.name, k)] = rows[id(f)]
+                k += 1
+    table = fault_table(spec.faults, hold_at)
+    stops = [(t, owner[(loop.syslist[i].name, fn.hold)])
+             for t, i, _, fn in loop_events(loop, t_final)[1]]
+    return table, np.array(stops, dtype=float).reshape(len(stops), 2)

@@ -15,6 +15,7 @@ read, linted and run without numba.
 
 import numpy as np
 
+from ..blocks.faults import fault_value_k  # noqa: F401 - as generated
 from ..blocks.kernels import (  # noqa: F401 - the generated module's names
     N_LIE,
     N_XC,
@@ -29,7 +30,8 @@ from ..blocks.kernels import (  # noqa: F401 - the generated module's names
 
 __all__ = ["run_loop_k", "loop_signals_to", "loop_rhs_to", "lag_output_to",
            "lag_rhs_to", "CFG_NDO", "CFG_ACT", "CFG_NOISE", "CFG_NDO_CMD",
-           "CFG_LAG", "CFG_NDO_AT", "CFG_ELEVATOR_AT", "CFG_LAG_AT", "N_CFG",
+           "CFG_LAG", "CFG_NDO_AT", "CFG_ELEVATOR_AT", "CFG_LAG_AT",
+           "CFG_FAULTS", "CFG_SENSOR_FAULTS", "N_CFG",
            "ST_OK", "ST_ENVELOPE", "ST_SINGULAR", "ST_DIVERGED"]
 
 
@@ -98,7 +100,8 @@ def measured_to(x, bias, table, ts, t, out):
 #: (:func:`ahvctl.sim.loop.state_layout`, read by ahvctl.sim.batch).
 CFG_NDO, CFG_ACT, CFG_NOISE, CFG_NDO_CMD, CFG_LAG = 0, 1, 2, 3, 4
 CFG_NDO_AT, CFG_ELEVATOR_AT, CFG_LAG_AT = 5, 6, 7
-N_CFG = 8
+CFG_FAULTS, CFG_SENSOR_FAULTS = 8, 9
+N_CFG = 10
 
 
 @_jit_inline
@@ -134,9 +137,13 @@ def loop_signals_to(t, y, T_in, U, cfg, c_lo, c_hi, gains, weights, envelope,
     [delta_e, beta_c] (2), F (7), six zeros, searchsorted hint (1, int),
     x_calls_to of the plant state and of the measured one (N_XC each;
     the first serves both when the true state is read), the sensor lag's
-    output (7), its time constants (7; 0: not lagged)).  ``cfg``: see
-    the CFG_* entries.  Returns the control law's status."""
-    u_ext, xm, lt, res, u_pl, _, zero6, hint, xc_y, xc_m, xl, tau = wk
+    output (7), its time constants (7; 0: not lagged), the reading after
+    the sensor faults (7), the plant's input after the surface and engine
+    faults (2), the fault table (ahvctl.blocks.faults.fault_table, hold
+    columns indexing y)).  ``cfg``: see the CFG_* entries.  Returns the
+    control law's status."""
+    (u_ext, xm, lt, res, u_pl, _, zero6, hint, xc_y, xc_m, xl, tau, xf,
+     u_eff, ftab) = wk
     input_to(T_in, U, t, u_ext, hint)
     if cfg[CFG_NOISE]:
         measured_to(y, bias, noise, noise_ts, t, xm)
@@ -148,6 +155,12 @@ def loop_signals_to(t, y, T_in, U, cfg, c_lo, c_hi, gains, weights, envelope,
     if cfg[CFG_LAG]:
         lag_output_to(y, cfg[CFG_LAG_AT], x, tau, xl)
         x = xl
+        xc = xc_m
+    if cfg[CFG_SENSOR_FAULTS]:
+        nf = ftab.shape[0]
+        for j in range(7):
+            xf[j] = fault_value_k(t, x[j], 2.0 + j, ftab, y, nf)
+        x = xf
         xc = xc_m
     x_calls_to(x, xc)
     if cfg[CFG_NDO]:
@@ -163,6 +176,13 @@ def loop_signals_to(t, y, T_in, U, cfg, c_lo, c_hi, gains, weights, envelope,
     else:
         u_pl[0] = res[0]
         u_pl[1] = res[1]
+    if cfg[CFG_FAULTS]:
+        nf = ftab.shape[0]
+        u_eff[0] = fault_value_k(t, u_pl[0], 0.0, ftab, y, nf)
+        u_eff[1] = fault_value_k(t, u_pl[1], 1.0, ftab, y, nf)
+    else:
+        u_eff[0] = u_pl[0]
+        u_eff[1] = u_pl[1]
     return st
 
 
@@ -186,15 +206,18 @@ def loop_rhs_to(t, y, T_in, U, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
                              envelope, rtol, act, noise, noise_ts, bias, wk)
     if status != 0:
         return status
-    _, xm, _, res, u_pl, F, zero6, _, xc_y, xc_m, xl, tau = wk
-    if cfg[CFG_NOISE] or cfg[CFG_LAG]:
+    (_, xm, _, res, u_pl, F, zero6, _, xc_y, xc_m, xl, tau, xf, u_eff,
+     ftab) = wk
+    if cfg[CFG_NOISE] or cfg[CFG_LAG] or cfg[CFG_SENSOR_FAULTS]:
         x_calls_to(y, xc_y)
         x, xc = xm, xc_m            # what the sensors give both
         if cfg[CFG_LAG]:
             x = xl
+        if cfg[CFG_SENSOR_FAULTS]:
+            x = xf
     else:
         x, xc = y, xc_y
-    plant_rhs_to(y, u_pl, dist, c_plant_lo, c_plant_hi, xc_y, dy)
+    plant_rhs_to(y, u_eff, dist, c_plant_lo, c_plant_hi, xc_y, dy)
     if cfg[CFG_NDO]:
         ue = res if cfg[CFG_NDO_CMD] else u_pl
         o = cfg[CFG_NDO_AT]
@@ -204,6 +227,10 @@ def loop_rhs_to(t, y, T_in, U, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
         elevator_rhs_to(y, e, res[0], act, dy, e)
     if cfg[CFG_LAG]:
         lag_rhs_to(y, cfg[CFG_LAG_AT], xm if cfg[CFG_NOISE] else y, tau, dy)
+    if cfg[CFG_FAULTS]:
+        for i in range(ftab.shape[0]):      # holds keep their value
+            if ftab[i, 5] >= 0.0:
+                dy[int(ftab[i, 5])] = 0.0
     return 0
 
 
@@ -271,19 +298,50 @@ def _copy_k(dst, src):
 
 
 @_jit_inline
-def _store_outputs_k(Uo, i, u_pl, res):
-    """Row i of the outputs: delta_e, beta_c, delta_e_cmd, beta_c_cmd."""
+def _store_outputs_k(Uo, i, u_pl, res, u_eff):
+    """Row i of the outputs: delta_e, beta_c, delta_e_cmd, beta_c_cmd,
+    delta_e_eff, beta_c_eff."""
     Uo[i, 0] = u_pl[0]
     Uo[i, 1] = u_pl[1]
     Uo[i, 2] = res[0]
     Uo[i, 3] = res[1]
+    Uo[i, 4] = u_eff[0]
+    Uo[i, 5] = u_eff[1]
+
+
+@_jit_noref
+def _reset_k(t, y, stop, stops, T_in, U, cfg, c_lo, c_hi, gains, weights,
+             envelope, rtol, act, noise, noise_ts, bias, wk):
+    """Reset ``stop`` (a row of ``stops``: time, fault row) at (t, y): the
+    fault's hold state becomes its signal's value at t before the fault
+    (ahvctl.blocks.faults, the block's reset).  Returns the control law's
+    status at (t, y)."""
+    st = loop_signals_call(t, y, T_in, U, cfg, c_lo, c_hi, gains, weights,
+                           envelope, rtol, act, noise, noise_ts, bias, wk)
+    if st != 0:
+        return st
+    xm, u_pl, xl, ftab = wk[1], wk[4], wk[10], wk[14]
+    i = int(stops[stop, 1])
+    target = ftab[i, 0]
+    if target < 2.0:
+        v = u_pl[int(target)]
+    else:
+        j = int(target) - 2
+        if cfg[CFG_LAG]:
+            v = xl[j]
+        elif cfg[CFG_NOISE]:
+            v = xm[j]
+        else:
+            v = y[j]
+    y[int(ftab[i, 5])] = fault_value_k(t, v, target, ftab, y, i)
+    return 0
 
 
 @_jit
 def run_loop_k(T_in, U, t_out, y0, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
                k0, k1, k2, gains, weights, envelope, rtol, act, noise,
-               noise_ts, bias, lag, dt, jumps, beta_index, margin, Y, Uo,
-               progress, fail_y):
+               noise_ts, bias, lag, faults, stops, dt, jumps, beta_index,
+               margin, Y, Uo, progress, fail_y):
     """Integrate the fused loop as solve_ivp does with ahvctl.tools.solvers.RK4.
 
     The steps, the splitting at switches (thrust branch, disturbance jumps;
@@ -291,11 +349,14 @@ def run_loop_k(T_in, U, t_out, y0, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
     floating-point operation are those of :class:`ahvctl.tools.solvers.RK4`
     driven by ``ct.input_output_response`` over the scheduled interconnect,
     so the states on ``t_out`` equal simulate()'s.  Fills ``Y`` (states)
-    and ``Uo`` (delta_e, beta_c, delta_e_cmd, beta_c_cmd) row by row;
-    ``progress`` = [rows written, time of failure, step start, step end],
-    ``fail_y`` the state at which the control law failed; ``lag`` the
-    sensor lag's time constants (7; 0: not lagged).  Returns a status
-    (ST_*).
+    and ``Uo`` (delta_e, beta_c, delta_e_cmd, beta_c_cmd, delta_e_eff,
+    beta_c_eff) row by row; ``progress`` = [rows written, time of
+    failure, step start, step end], ``fail_y`` the state at which the
+    control law failed; ``lag`` the sensor lag's time constants (7; 0: not
+    lagged); ``faults`` the fault table (0 rows: none), ``stops`` its
+    resets (rows: time, fault row; in the order RK4 applies them: a step
+    ends at each and the hold is set after it, as RK4's ``stops``).
+    Returns a status (ST_*).
 
     The outputs at a row are those of the loop at (t_out[row], Y[row]);
     where that is a step's start (t, y) exactly -- a row on the step's
@@ -312,24 +373,25 @@ def run_loop_k(T_in, U, t_out, y0, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
     u_ext = np.empty(U.shape[0])
     wk = (u_ext, np.empty(7), np.empty(N_LIE), np.zeros(4), np.empty(2),
           np.empty(7), np.zeros(6), np.zeros(1, dtype=np.int64),
-          np.empty(N_XC), np.empty(N_XC), np.empty(7), lag)
+          np.empty(N_XC), np.empty(N_XC), np.empty(7), lag, np.empty(7),
+          np.empty(2), faults)
     rk = np.zeros((8, nx))
     rk[0] = y0
     pend = (np.empty(64), np.zeros(64, dtype=np.bool_),
             np.zeros(64, dtype=np.bool_))
     return _run_loop_impl(
         T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi, k0, k1, k2,
-        gains, weights, envelope, rtol, act, noise, noise_ts, bias, dt, jumps,
-        beta_index, margin, Y, Uo, progress, fail_y, wk, u_ext[2:], rk, pend,
-        np.full(max(n_sw, 1), -10**9), np.zeros(t_out.shape[0],
-                                                 dtype=np.bool_))
+        gains, weights, envelope, rtol, act, noise, noise_ts, bias, stops,
+        dt, jumps, beta_index, margin, Y, Uo, progress, fail_y, wk,
+        u_ext[2:], rk, pend, np.full(max(n_sw, 1), -10**9),
+        np.zeros(t_out.shape[0], dtype=np.bool_))
 
 
 @_jit_noref
 def _run_loop_impl(T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
                    k0, k1, k2, gains, weights, envelope, rtol, act, noise,
-                   noise_ts, bias, dt, jumps, beta_index, margin, Y, Uo,
-                   progress, fail_y, wk, dist, rk, pend, last_split,
+                   noise_ts, bias, stops, dt, jumps, beta_index, margin, Y,
+                   Uo, progress, fail_y, wk, dist, rk, pend, last_split,
                    have_out):
     """run_loop_k's integration, in the work arrays it allocated: ``wk``
     (see loop_signals_to), ``dist`` = wk[0][2:], ``rk`` rows y (the
@@ -348,7 +410,7 @@ def _run_loop_impl(T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
     nx = rk.shape[1]
     y, H1, H2, K3, K4, ys, y_new, f = (rk[0], rk[1], rk[2], rk[3], rk[4],
                                        rk[5], rk[6], rk[7])
-    res, u_pl = wk[3], wk[4]
+    res, u_pl, u_eff = wk[3], wk[4], wk[13]
     snapped = -1            # a row set to the last step's end state
     t = t0
     k = 0
@@ -360,6 +422,16 @@ def _run_loop_impl(T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
         progress[1] = t
         _copy_k(fail_y, y)
         return st
+    n_stop = 0              # resets at t0 set the initial state
+    while n_stop < stops.shape[0] and stops[n_stop, 0] == t0:
+        st = _reset_k(t0, y, n_stop, stops, T_in, U, cfg, c_lo, c_hi,
+                      gains, weights, envelope, rtol, act, noise, noise_ts,
+                      bias, wk)
+        if st != 0:
+            progress[1] = t0
+            _copy_k(fail_y, y)
+            return st
+        n_stop += 1
     third = 1.0 / 3.0
     while True:
         if t >= t_bound:
@@ -380,6 +452,15 @@ def _run_loop_impl(T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
                 t_new = t_bound
             on_grid = True
             check = check_any
+        if n_stop < stops.shape[0] and t_new - stops[n_stop, 0] > merge_tol:
+            # the step would pass a stop: end it there, the rest after
+            for i in range(n_pend - 1, -1, -1):
+                pend_t[i + 1] = pend_t[i]
+                pend_grid[i + 1] = pend_grid[i]
+                pend_check[i + 1] = pend_check[i]
+            pend_t[0], pend_grid[0], pend_check[0] = t_new, on_grid, check
+            n_pend += 1
+            t_new, on_grid, check = stops[n_stop, 0], False, check_any
         for _ in range(12):
             progress[3] = t_new
             h = t_new - t
@@ -404,13 +485,13 @@ def _run_loop_impl(T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
                     return st
                 if stage == 0:
                     if snapped >= 0 and t_out[snapped] == t:
-                        _store_outputs_k(Uo, snapped, u_pl, res)
+                        _store_outputs_k(Uo, snapped, u_pl, res, u_eff)
                         have_out[snapped] = True
                     snapped = -1
                     if row < t_out.shape[0] and t_out[row] == t:
                         # a row at the step's start (its state: y, as
                         # the dense output gives it at theta = 0)
-                        _store_outputs_k(Uo, row, u_pl, res)
+                        _store_outputs_k(Uo, row, u_pl, res, u_eff)
                         have_out[row] = True
                     for j in range(nx):
                         H1[j] = h2 * f[j]
@@ -486,6 +567,16 @@ def _run_loop_impl(T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
                 t_new, on_grid, check = pb, False, False
         if on_grid:
             k += 1
+        while n_stop < stops.shape[0] and \
+                t_new - stops[n_stop, 0] >= -merge_tol:
+            st = _reset_k(t_new, y_new, n_stop, stops, T_in, U, cfg, c_lo,
+                          c_hi, gains, weights, envelope, rtol, act, noise,
+                          noise_ts, bias, wk)
+            if st != 0:
+                progress[1] = t_new
+                _copy_k(fail_y, y_new)
+                return st
+            n_stop += 1
         # solve_ivp's t_eval: the rows with t_out <= t_new, from the
         # step's dense output (which snaps to its ends)
         h = t_new - t
@@ -513,5 +604,5 @@ def _run_loop_impl(T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
             progress[1] = t_out[i]
             _copy_k(fail_y, Y[i])
             return st
-        _store_outputs_k(Uo, i, u_pl, res)
+        _store_outputs_k(Uo, i, u_pl, res, u_eff)
     return ST_OK

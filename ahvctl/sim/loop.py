@@ -45,6 +45,11 @@ from ..blocks.actuators import (
     sensor_system,
 )
 from ..blocks.controllers import Gains, controller_system
+from ..blocks.faults import (
+    EFFECTIVE,
+    actuator_fault_system,
+    sensor_fault_system,
+)
 from ..blocks.discrete import (
     discrete_controller_system,
     discrete_observer_system,
@@ -68,12 +73,14 @@ __all__ = ["closed_loop", "sampled_loop", "loop_blocks", "LoopBlocks",
            "SampledLoop", "state_layout", "block_compensation",
            "renamed", "loop_with_estimate_input", "CONTROLLERS",
            "LOOP_INPUTS", "DIAGRAM", "SAMPLED_DIAGRAM", "OBSERVER_INPUTS",
-           "SENSED"]
+           "SENSED", "LAGGED"]
 
 #: External inputs of the closed loop, in order.
 LOOP_INPUTS = COMMAND_NAMES + DISTURBANCE_NAMES
 #: What the sensor block gives the sensor lag (its outputs renamed).
 SENSED = tuple(f"{n}_sensed" for n in STATE_NAMES)
+#: What the sensor lag gives the sensor faults (its outputs renamed).
+LAGGED = tuple(f"{n}_lagged" for n in STATE_NAMES)
 #: The loop as drawn in the module docstring.
 DIAGRAM = """\
                  d1..d6
@@ -203,11 +210,15 @@ def loop_blocks(spec: LoopSpec, perturbations=None, *,
         if Ts is not None:
             _check_discrete(ctrl, "controller", Ts)
         compensation = block_compensation(ctrl)
-    reads = bool(spec.sensors or spec.sensor_lag)
+    act_faults = [f for f in spec.faults if f.target != "sensor"]
+    sensor_faults = [f for f in spec.faults if f.target == "sensor"]
+    reads = bool(spec.sensors or spec.sensor_lag or sensor_faults)
     measured = dict(zip(STATE_NAMES, MEASURED)) if reads else {}
     commanded = dict(zip(INPUT_NAMES, COMMANDED)) if spec.actuators else {}
 
-    plant = [plant_system(perturbations, backend=backend)]
+    plant = [renamed(plant_system(perturbations, backend=backend),
+                     inputs=dict(zip(INPUT_NAMES, EFFECTIVE))
+                     if act_faults else None)]
     ndo, disc, hardware = [], [], []
     outputs = list(STATE_NAMES + INPUT_NAMES)
     if compensation != "none":
@@ -232,13 +243,26 @@ def loop_blocks(spec: LoopSpec, perturbations=None, *,
         hardware += [elevator_system(spec.actuators),
                      engine_limit_system(spec.actuators)]
         outputs += list(COMMANDED) + ["delta_e_rate"]
+    if act_faults:
+        hardware.append(actuator_fault_system(act_faults))
+        outputs += list(EFFECTIVE)
+    # the measurement chain: sensors -> sensor lag -> sensor faults, each
+    # reading the one before (the true state first), the last giving
+    # V_meas ... to the controller and the observer
+    reading = STATE_NAMES
     if spec.sensors:
-        hardware.append(renamed(sensor_system(spec.sensors), outputs=dict(
-            zip(MEASURED, SENSED)) if spec.sensor_lag else None))
+        last = not (spec.sensor_lag or sensor_faults)
+        hardware.append(renamed(sensor_system(spec.sensors), outputs=None
+                                if last else dict(zip(MEASURED, SENSED))))
+        reading = SENSED
     if spec.sensor_lag:
-        hardware.append(renamed(sensor_lag_system(spec.sensor_lag),
-                                inputs=dict(zip(STATE_NAMES, SENSED))
-                                if spec.sensors else None))
+        hardware.append(renamed(
+            sensor_lag_system(spec.sensor_lag),
+            inputs=dict(zip(STATE_NAMES, reading)),
+            outputs=dict(zip(MEASURED, LAGGED)) if sensor_faults else None))
+        reading = LAGGED
+    if sensor_faults:
+        hardware.append(sensor_fault_system(sensor_faults, inputs=reading))
     if Ts is None:          # state order: plant, observer, actuators, ...
         cont = plant + ndo + [law] + hardware
     else:                   # the continuous part; the NDO last
@@ -427,7 +451,9 @@ def sampled_loop(controller="ndobc", perturbations=None, *,
     cont_out = list(STATE_NAMES)
     if spec.actuators:
         cont_out += list(INPUT_NAMES) + ["delta_e_rate"]
-    if spec.sensors or spec.sensor_lag:
+    if any(f.target != "sensor" for f in spec.faults):
+        cont_out += list(EFFECTIVE)
+    if parts.measured != list(STATE_NAMES):
         cont_out += list(MEASURED)
     for b in cont_blocks:
         if set(W_HAT) <= set(b.output_labels):      # the continuous NDO

@@ -16,21 +16,22 @@ import numpy as np
 
 from ..blocks.actuators import COMMANDED
 from ..blocks.observer import plant_state_of, remark3_initial_state
-from ..constants import INPUT_NAMES, STATE_NAMES, W_HAT
+from ..constants import INPUT_NAMES, JUMP_SHIFT, STATE_NAMES, W_HAT
 from ..errors import InputError, LoopSpecError
 from ..model.equations import thrust_switch
-from ..tools.declarations import start_of
+from ..tools.declarations import events_of, start_of
+from ..tools.interconnect import block_inputs
 from ..tools.memory import MemoryEstimateError, check_memory, run_bytes
 
 __all__ = ["time_grid", "sample_signal", "loop_inputs", "initial_state",
            "plant_state_index", "rk4_switches", "check_step",
            "output_order", "with_estimates", "RK4_REAL_STABILITY",
-           "HEAD_OUTPUTS", "JUMP_SHIFT", "JUMP_EPS"]
+           "HEAD_OUTPUTS", "JUMP_SHIFT", "JUMP_EPS", "loop_events",
+           "switch_times", "rk4_stops", "input_at"]
 
 #: With ``resolve_switches``: a disturbance jump at a breakpoint b is placed
 #: at b + JUMP_SHIFT, as a ramp of 2 * JUMP_EPS (well inside the RK4 switch
 #: margin of 1e-6 s, and off the output grid).
-JUMP_SHIFT = 1e-5
 JUMP_EPS = 1e-7
 
 
@@ -194,6 +195,58 @@ def rk4_switches(state_labels, jumps=()) -> list:
     k = plant_state_index(state_labels, "beta")
     return ([] if k is None else [lambda t, y, k=k: thrust_switch(y[k])]) + [
         lambda t, y, tj=tj: t - tj for tj in jumps]
+
+
+def loop_events(loop, t_final: float):
+    """The time events the blocks of ``loop`` declared
+    (:func:`ahvctl.tools.declarations.declare_events`) inside a run of
+    ``t_final`` seconds.
+
+    Returns
+    -------
+    (switches, resets)
+        The switch times in ``(0, t_final)``, sorted, each once; the
+        resets ``(t, block index, state slice, reset)`` with t in
+        ``[0, t_final)``, in time order (at one time: in block order, then
+        as declared).
+    """
+    switches, resets = set(), []
+    k = 0
+    for i, block in enumerate(getattr(loop, "syslist", ())):
+        ev = events_of(block)
+        switches.update(t for t in ev.switches if 0.0 < t < t_final)
+        resets += [(t, i, slice(k, k + block.nstates), fn)
+                   for t, fn in ev.resets if 0.0 <= t < t_final]
+        k += block.nstates
+    return sorted(switches), sorted(resets, key=lambda r: r[0])
+
+
+def switch_times(jumps, loop, t_final: float) -> list:
+    """The times of the RK4 switches ``t - t_j`` of a run: the disturbance
+    jumps, then the switch times the loop's blocks declared."""
+    return list(jumps) + loop_events(loop, t_final)[0]
+
+
+def input_at(T_in, U, t):
+    """python-control's interpolation of the input samples at t (as the
+    ``ufun`` of ``ct.input_output_response``)."""
+    idx = np.clip(np.searchsorted(T_in, t, side="left"), 1, len(T_in) - 1)
+    f = (t - T_in[idx - 1]) / (T_in[idx] - T_in[idx - 1])
+    return U[..., idx - 1] * (1. - f) + U[..., idx] * f
+
+
+def rk4_stops(loop, t_final: float, u_at) -> list:
+    """The resets of the loop's blocks as :class:`ahvctl.tools.solvers.RK4`
+    stops ``(t, reset(t, y) -> y)``; ``u_at(t)``: the loop's external
+    inputs at t."""
+    def stop_for(i, xs, fn):
+        def stop(t, y):
+            y = np.array(y, dtype=float)
+            y[xs] = fn(t, y[xs], block_inputs(loop, t, y, u_at(t), i))
+            return y
+        return stop
+    return [(t, stop_for(i, xs, fn))
+            for t, i, xs, fn in loop_events(loop, t_final)[1]]
 
 
 #: The outputs every engine returns first, in this order.

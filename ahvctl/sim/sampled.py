@@ -83,8 +83,10 @@ from .prepare import (
     check_step,
     initial_state,
     output_order,
+    rk4_stops,
     rk4_switches,
     sample_signal,
+    switch_times,
     time_grid,
 )
 from .spec import LoopSpec, spec_from
@@ -237,19 +239,27 @@ def simulate_sampled(controller="ndobc", *, spec: LoopSpec | None = None,
     refeed = bool(ft[sample_idx].any())     # some sampled output
     cur = {"j": 0}
 
-    def fun(t, y):
-        j = cur["j"]
-        t0 = T[j]
-        theta = (t - t0) / dt               # 0 .. 1 within step j
+    def fun(t, y):                  # theta = (t - T[j]) / dt in step j
+        return cont._rhs(t, y, np.concatenate([held, fun_d(cur["j"], t)]))
+
+    switches = (rk4_switches(cont.state_labels,
+                             switch_times((), cont, T[-1]))
+                if resolve_switches else [])
+
+    def u_at(t):                    # the continuous part's inputs at t
+        j = min(int(cur["j"]), n - 1)
+        return np.concatenate([held, np.asarray(fun_d(j, t))])
+
+    def fun_d(j, t):
+        theta = (t - T[j]) / dt
         Dj = D[j]
         if theta <= 0.5:
-            d = Dj[0] + (2.0 * theta) * (Dj[1] - Dj[0])
-        else:
-            d = Dj[1] + (2.0 * theta - 1.0) * (Dj[2] - Dj[1])
-        return cont._rhs(t, y, np.concatenate([held, d]))
+            return Dj[0] + (2.0 * theta) * (Dj[1] - Dj[0])
+        return Dj[1] + (2.0 * theta - 1.0) * (Dj[2] - Dj[1])
 
-    switches = rk4_switches(cont.state_labels) if resolve_switches else []
-    solver = RK4(fun, 0.0, xc, float(T[-1]), dt=dt, switches=switches)
+    solver = RK4(fun, 0.0, xc, float(T[-1]), dt=dt, switches=switches,
+                 stops=rk4_stops(cont, T[-1], u_at))
+    xc = solver.y                   # a reset at t = 0 sets it
 
     Yc = np.empty((cont.noutputs, len(T)))
     Yd = np.empty((disc.noutputs, len(T)))

@@ -26,9 +26,13 @@ from .loop import closed_loop
 from .prepare import (
     check_step,
     initial_state,
+    input_at,
+    loop_events,
     loop_inputs,
+    rk4_stops,
     rk4_switches,
     sample_signal,
+    switch_times,
     time_grid,
     with_estimates,
 )
@@ -194,8 +198,17 @@ def simulate(controller="ndobc", *, spec: LoopSpec | None = None,
     if method is RK4:
         kwargs.setdefault("dt", dt)
         if resolve_switches:
-            kwargs["switches"] = rk4_switches(loop.state_labels, jumps)
+            kwargs["switches"] = rk4_switches(
+                loop.state_labels, switch_times(jumps, loop, T[-1]))
+        stops = rk4_stops(loop, T[-1], lambda t: input_at(T_in, U, t))
+        if stops:
+            kwargs["stops"] = stops
         failures = kwargs.setdefault("failures", [])
+    elif loop_events(loop, T[-1])[1]:
+        raise LoopSpecError(f"{loop.name} has blocks that hold a value from "
+                            "a given time (a stuck surface, a frozen "
+                            "sensor): they need method=ahvctl.RK4, which "
+                            "ends a step there")
     try:
         resp = ct.input_output_response(
             loop, T_in, U, X0, params=params, solve_ivp_method=method,

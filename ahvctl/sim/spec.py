@@ -34,6 +34,7 @@ import numpy as np
 
 from ..blocks.actuators import ActuatorLimits, SensorNoise
 from ..blocks.controllers import Gains
+from ..blocks.faults import Fault
 from ..blocks.sensor_lag import SensorLag
 from ..constants import NDO_L, NDO_LAMBDA
 from ..errors import (
@@ -91,6 +92,9 @@ class LoopSpec:
         Sensor noise and bias (default: the true state is read).
     sensor_lag : SensorLag, optional
         First-order lags of the measurements (default: none).
+    faults : sequence of Fault (or their text forms), optional
+        Surface, engine and sensor faults (:class:`ahvctl.Fault`; default
+        none: the healthy vehicle).
     sample_time : float, optional
         Ts [s]: controller and observer as discrete blocks with a
         zero-order hold (default None: the continuous loop).
@@ -115,6 +119,7 @@ class LoopSpec:
     actuators: ActuatorLimits | None = None
     sensors: SensorNoise | None = None
     sensor_lag: SensorLag | None = None
+    faults: tuple = ()
     sample_time: float | None = None
     delay: bool = False
     name: str | None = None
@@ -137,6 +142,7 @@ class LoopSpec:
                     f"{attr} must be an ahvctl.{kind.__name__} or None, got "
                     f"{type(value).__name__}", attr, kind.__name__)
         _choice("observer_input", self.observer_input, OBSERVER_INPUTS)
+        object.__setattr__(self, "faults", _faults(self.faults))
         for attr in ("ndo_lambda", "ndo_L"):
             value = getattr(self, attr)
             try:
@@ -212,6 +218,8 @@ class LoopSpec:
         for attr in ("actuators", "sensors", "sensor_lag"):
             if getattr(self, attr) is not None:
                 out.append(attr)
+        if self.faults:
+            out.append("faults")
         return tuple(dict.fromkeys(out))
 
     def refuse(self, engine: str, supported) -> None:
@@ -229,6 +237,33 @@ class LoopSpec:
     def replace(self, **changes) -> LoopSpec:
         """A copy with some settings changed (validated again)."""
         return replace(self, **changes)
+
+
+def _faults(value) -> tuple:
+    """The faults of a spec as a tuple of Fault (text forms parsed)."""
+    if value is None:
+        return ()
+    if isinstance(value, (Fault, str)):
+        value = (value,)
+    try:
+        items = tuple(value)
+    except TypeError:
+        raise LoopSpecTypeError(f"faults must be a sequence of ahvctl.Fault, "
+                                f"got {type(value).__name__}", "faults",
+                                "Fault") from None
+    out = []
+    for f in items:
+        if isinstance(f, str):
+            try:
+                f = Fault.parse(f)
+            except ValueError as exc:
+                raise LoopSpecError(str(exc)) from None
+        elif not isinstance(f, Fault):
+            raise LoopSpecTypeError(f"faults must be ahvctl.Fault objects "
+                                    f"(or their text forms), got "
+                                    f"{type(f).__name__}", "faults", "Fault")
+        out.append(f)
+    return tuple(out)
 
 
 def _choice(kind, value, valid):
@@ -282,6 +317,8 @@ def as_spec(spec: LoopSpec | None = None, **keywords) -> LoopSpec:
 
 
 def _same(a, b) -> bool:
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        a, b = tuple(a), tuple(b)
     try:
         return bool(a == b) if not isinstance(a, np.ndarray) else False
     except Exception:           # noqa: BLE001 - not comparable: different

@@ -3,7 +3,11 @@
 * which outputs depend directly on which inputs (:func:`declare_feedthrough`,
   read by :func:`feedthrough`): a scheduler orders the blocks by it;
 * how its states start (:func:`declare_start`, read by :func:`start_of`):
-  a run's initial state is assembled from it.
+  a run's initial state is assembled from it;
+* where in time it changes abruptly (:func:`declare_events`, read by
+  :func:`events_of`): times at which its output jumps (the RK4 steps are
+  split there) and resets of its states at given times (an RK4 step ends
+  there and the state is set).
 
 A block declares them where it is built; loop builders and engines read
 them.  The declarations live here, below both, so that a block knows
@@ -12,17 +16,67 @@ nothing of the loops it is used in.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import control as ct
 import numpy as np
 
 __all__ = ["declare_feedthrough", "feedthrough", "block_feedthrough",
            "FEEDTHROUGH_ATTRIBUTE", "declare_start", "start_of",
-           "START_ATTRIBUTE"]
+           "START_ATTRIBUTE", "declare_events", "events_of", "Events",
+           "EVENTS_ATTRIBUTE"]
 
 #: Attribute that :func:`declare_feedthrough` sets on a block.
 FEEDTHROUGH_ATTRIBUTE = "ahvctl_feedthrough"
 #: Attribute that :func:`declare_start` sets on a block.
 START_ATTRIBUTE = "ahvctl_start"
+#: Attribute that :func:`declare_events` sets on a block.
+EVENTS_ATTRIBUTE = "ahvctl_events"
+
+
+@dataclass(frozen=True)
+class Events:
+    """What a block declared about its time events (:func:`declare_events`).
+
+    Attributes
+    ----------
+    switches : tuple of float
+        Times [s] at which an output jumps.
+    resets : tuple of (float, callable)
+        ``(t, reset)``: at time t the block's state becomes
+        ``reset(t, x, u)`` (its state and inputs at t).
+    """
+
+    switches: tuple = ()
+    resets: tuple = ()
+
+
+def declare_events(sys, switches=(), resets=()):
+    """Declare a block's time events.
+
+    Parameters
+    ----------
+    sys : control.InputOutputSystem
+        The block (modified in place and returned).
+    switches : sequence of float
+        Times [s] at which the block's output jumps (as a disturbance
+        input that jumps): an engine splits its steps there.
+    resets : sequence of (float, callable)
+        ``(t, reset)``: at time ``t`` the block's state is set to
+        ``reset(t, x, u) -> array (nstates,)`` from its state ``x`` and
+        inputs ``u`` at t; an engine ends a step exactly at t and applies
+        it (at the start of a run for ``t`` at the start).  The block's
+        output must be continuous at t.
+    """
+    setattr(sys, EVENTS_ATTRIBUTE, Events(
+        tuple(float(t) for t in switches),
+        tuple((float(t), fn) for t, fn in resets)))
+    return sys
+
+
+def events_of(sys) -> Events:
+    """The events a block declared (none by default)."""
+    return getattr(sys, EVENTS_ATTRIBUTE, None) or Events()
 
 
 def declare_start(sys, start):

@@ -92,7 +92,7 @@ from .declarations import (  # noqa: F401 - re-exported
 from .declarations import block_feedthrough as _block_feedthrough
 
 __all__ = ["ScheduledInterconnect", "ScheduledLinearInterconnect",
-           "scheduled", "declare_feedthrough", "feedthrough",
+           "scheduled", "block_inputs", "declare_feedthrough", "feedthrough",
            "check_internals", "python_control_checked",
            "FEEDTHROUGH_ATTRIBUTE", "CHECKED_PYTHON_CONTROL",
            "PYTHON_CONTROL_RANGE"]
@@ -304,6 +304,24 @@ class ScheduledInterconnect(ct.InterconnectedSystem):
         # over [block outputs, block inputs]
         ulist = self.connect_map @ y + np.dot(self.input_map, u)
         return self.output_map @ np.concatenate([y, ulist])
+
+
+def block_inputs(sys: ct.InterconnectedSystem, t, x, u, block: int
+                 ) -> np.ndarray:
+    """The inputs of block number ``block`` of an interconnect at (t, x, u)
+    -- the values its functions are called with (the same products
+    ``connect_map @ y + input_map @ u`` as python-control's
+    ``_compute_static_io``; by the schedule for a scheduled system)."""
+    x = np.array(x, dtype=float, ndmin=1)
+    u = np.array(u, dtype=float, ndmin=1)
+    if isinstance(sys, ScheduledInterconnect) and \
+            sys.schedule_order is not None:
+        y = sys._signals(t, x, u)[:sys._ny]
+        ulist = sys.connect_map @ y + np.dot(sys.input_map, u)
+    else:
+        ulist = sys._compute_static_io(t, x, u)[1]
+    lo = sum(b.ninputs for b in sys.syslist[:block])
+    return ulist[lo:lo + sys.syslist[block].ninputs]
 
 
 class ScheduledLinearInterconnect(ScheduledInterconnect, ct.LinearICSystem):

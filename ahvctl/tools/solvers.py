@@ -120,6 +120,13 @@ class RK4(OdeSolver):
     switch_margin : float, optional
         Half-width (in units of ``g``) of the sliver across a switch;
         positive.  Default 1e-6.
+    stops : sequence of (float, callable), optional
+        ``(t_s, reset)``: a step ends exactly at ``t_s`` (one that would
+        pass it is cut there; the rest of it follows, off the grid) and
+        the state becomes ``reset(t_s, y)`` after it; a stop at ``t0``
+        resets the initial state.  For states set at a time (a hold that
+        keeps a signal's value from then on).  Stops at one time are
+        applied in the order given.  Default: none.
     failures : list, optional
         A failing step appends ``(t, t_new, message)`` to it (the step's
         start and end, and the message ``solve_ivp`` reports), so that a
@@ -187,6 +194,7 @@ class RK4(OdeSolver):
         first_step: float | None = None,
         switches: Sequence[Callable[[float, NDArray], float]] = (),
         switch_margin: float = 1e-6,
+        stops: Sequence[tuple[float, Callable]] = (),
         failures: list | None = None,
         **extraneous: object,
     ) -> None:
@@ -225,6 +233,15 @@ class RK4(OdeSolver):
         )
         self._y_old: NDArray | None = None
         self._stages: tuple[NDArray, ...] = ()  # scaled stages of the last step
+        # stops ahead, in time order (a stable sort: one time, given order)
+        d = self.direction
+        self._stops = sorted(((float(ts), fn) for ts, fn in stops
+                              if d * (float(ts) - t0) >= 0
+                              and d * (float(t_bound) - float(ts)) > 0),
+                             key=lambda s: d * s[0])
+        while self._stops and self._stops[0][0] == t0:
+            self.y = np.asarray(self._stops.pop(0)[1](t0, self.y),
+                                dtype=self.y.dtype)
 
     def _attempt(self, t: float, y: NDArray, t_new: float):
         """One RK4 step from (t, y) to t_new: (y_new, stages) or a message."""
@@ -338,6 +355,12 @@ class RK4(OdeSolver):
             if self.direction * (self.t_bound - t_new) <= self._merge_tol:
                 t_new = self.t_bound
             on_grid, check = True, bool(self._switches)
+        if self._stops:
+            ts = self._stops[0][0]
+            if self.direction * (t_new - ts) > self._merge_tol:
+                # the step would pass a stop: end it there, the rest after
+                self._pending.insert(0, (t_new, on_grid, check))
+                t_new, on_grid, check = ts, False, bool(self._switches)
         for _ in range(12):
             result = self._attempt(t, y, t_new)
             if isinstance(result, str):
@@ -365,6 +388,10 @@ class RK4(OdeSolver):
         self._y_old = y
         self._stages = stages
         self.t = t_new
+        while self._stops and \
+                self.direction * (t_new - self._stops[0][0]) >= -self._merge_tol:
+            y_new = np.asarray(self._stops.pop(0)[1](t_new, y_new),
+                               dtype=y_new.dtype)
         self.y = y_new
         return True, None
 
