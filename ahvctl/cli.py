@@ -127,6 +127,22 @@ def _add_loop_options(p: argparse.ArgumentParser) -> None:
                    metavar="TAU", help="a first-order lag of time constant "
                    "TAU [s] on every measured state (ahvctl.SensorLag; "
                    "default: none)")
+    p.add_argument("--fault", type=_fault, action="append", default=None,
+                   metavar="KIND:VALUE@T", dest="faults",
+                   help="a fault from time T [s] on (ahvctl.Fault), "
+                   "repeatable: elevator-loss:0.5@60, elevator-stuck@60, "
+                   "elevator-bias:0.01@60, throttle-loss:0.5@60+10 (a 10 s "
+                   "ramp), throttle-stuck@60, sensor-bias:alpha=0.01@60, "
+                   "sensor-drift:h=0.5@60, sensor-freeze:q@60 (default: "
+                   "none)")
+
+
+def _fault(text: str):
+    from .blocks.faults import Fault
+    try:
+        return Fault.parse(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _add_sampling_options(p: argparse.ArgumentParser) -> None:
@@ -171,6 +187,8 @@ def _loop_options(args) -> dict:
            else SensorNoise(seed=args.noise_seed)}
     if getattr(args, "sensor_lag", None) is not None:
         out["sensor_lag"] = SensorLag(args.sensor_lag)
+    if getattr(args, "faults", None):
+        out["faults"] = tuple(args.faults)
     return out
 
 
@@ -314,7 +332,76 @@ def build_parser() -> argparse.ArgumentParser:
                    help="continue the study in --out (same options)")
     _add_loop_options(p)
     p.add_argument("--out", required=True, metavar="DIR")
+
+    p = sub.add_parser("faults", help="a fault-tolerance map: every fault "
+                       "kind over a severity grid, per controller")
+    p.add_argument("--scenario", default="nominal",
+                   choices=["nominal", "disturbance", "case1", "case2"])
+    p.add_argument("--controllers", default="baseline,ndobc,ndobc-command",
+                   type=_fault_controller_list, metavar="LIST",
+                   help="comma-separated; a controller with an observer "
+                   "also as <name>-command, its NDO reading the commands "
+                   "(default baseline,ndobc,ndobc-command)")
+    p.add_argument("--kinds", default=None, type=_fault_kind_list,
+                   metavar="LIST", help="fault kinds (default all)")
+    p.add_argument("--fault-time", type=_finite_float, default=60.0,
+                   metavar="T", help="time of the faults [s] (default 60; "
+                   "the stuck surface and engine: several times)")
+    p.add_argument("--actuators", choices=["ideal", "limited"],
+                   default="limited", help="limited (default: the NDO's "
+                   "input then matters) or the paper's ideal actuators")
+    p.add_argument("--t-final", type=_positive_float, default=150.0,
+                   metavar="S", help="horizon [s] (default 150)")
+    p.add_argument("--dt", type=_positive_float, default=DEFAULT_DT,
+                   metavar="S")
+    p.add_argument("--jobs", type=_positive_int, default=None, metavar="J")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the study in --out (same options)")
+    p.add_argument("--out", required=True, metavar="DIR")
     return parser
+
+
+def _fault_controller_list(text: str) -> list[str]:
+    from .studies.faults import fault_controllers
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    try:
+        return check_choices("controller", names, tuple(fault_controllers()))
+    except ChoiceError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _fault_kind_list(text: str) -> list[str]:
+    from .blocks.faults import FAULT_KINDS
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    try:
+        return check_choices("fault kind", names, tuple(FAULT_KINDS))
+    except ChoiceError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _cmd_faults(args) -> int:
+    from .blocks.actuators import ActuatorLimits
+    from .studies.faults import run_faults
+
+    t0 = time.perf_counter()
+    print(f"ahvctl faults: {args.scenario}, controllers "
+          f"{', '.join(args.controllers)}, {args.actuators} actuators -> "
+          f"{args.out}", flush=True)
+    rows = run_faults(args.out, scenario=args.scenario,
+                      controllers=args.controllers, t_final=args.t_final,
+                      dt=args.dt, t_fault=args.fault_time, kinds=args.kinds,
+                      actuators=ActuatorLimits() if args.actuators ==
+                      "limited" else None, jobs=args.jobs,
+                      resume=args.resume)
+    failed = {c: sum(r["status"] != "ok" for r in rows
+                     if r["controller"] == c) for c in args.controllers}
+    runs = {c: sum(r["controller"] == c for r in rows)
+            for c in args.controllers}
+    for c in args.controllers:
+        print(f"  {c:16s} {runs[c]:4d} runs, {failed[c]:3d} failed")
+    print(f"wrote faults.csv summary.json report.md faults_<kind>.png to "
+          f"{args.out} ({time.perf_counter() - t0:.0f} s)")
+    return 0
 
 
 def _cmd_trim(args) -> int:
@@ -568,7 +655,9 @@ def _cmd_sweep(args) -> int:
                   "t_final": args.t_final, "dt": args.dt,
                   "actuators": args.actuators, "noise_seed": args.noise_seed,
                   **({"sensor_lag": args.sensor_lag} if args.sensor_lag
-                     else {})}
+                     else {}),
+                  **({"faults": [f.label() for f in args.faults]}
+                     if args.faults else {})}
         if sampling:
             config["sampling"] = sampling
         t0 = time.perf_counter()
@@ -614,7 +703,8 @@ def _note_partial_sweep(out: Path, rows: int) -> None:
 _COMMANDS = {"trim": _cmd_trim, "linearize": _cmd_linearize,
              "reproduce": _cmd_reproduce, "simulate": _cmd_simulate,
              "sweep": _cmd_sweep, "montecarlo": _cmd_montecarlo,
-             "ablation": _cmd_ablation, "margins": _cmd_margins}
+             "ablation": _cmd_ablation, "margins": _cmd_margins,
+             "faults": _cmd_faults}
 
 
 def main(argv: list[str] | None = None) -> int:

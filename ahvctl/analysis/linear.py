@@ -33,6 +33,7 @@ __all__ = [
     "name_modes", "controllability_rank", "closed_loop_linearization",
     "eigenvalue_table", "lumped_disturbance_map", "dc_gains",
     "reference_model", "eq23_matrices", "eq23_residuals",
+    "sensor_bias_gains",
 ]
 
 #: Typical excursion of each state, used to scale finite differences.
@@ -342,6 +343,44 @@ def dc_gains(compensation: str = "full", trim_point: Trim | None = None,
     Gd, Gw = G[np.ix_(out, id_)], G[np.ix_(out, iw)]
     return {"uncompensated": Gd,
             "compensated": Gd + Gw @ lumped_disturbance_map(tp)}
+
+
+def sensor_bias_gains(trim_point: Trim | None = None,
+                      gains: Gains | None = None) -> np.ndarray:
+    """Steady-state offsets of the true V and h per unit of a constant bias
+    on each measured state, for the baseline loop linearised at trim.
+
+    The baseline controller reads ``x + b`` (a static block adds the bias
+    inputs ``b_V ... b_beta_dot`` to the state); the loop plant + NDI is
+    smooth, so its linearisation at trim gives the dc gains from b to the
+    plant's V and h.
+
+    Returns
+    -------
+    ndarray (2, 7)
+        Rows V [ft/s], h [ft]; columns per unit (the state's) of the bias
+        on V ... beta_dot.
+    """
+    from ..blocks.actuators import MEASURED
+    from ..blocks.controllers import controller_system
+    from ..sim.loop import renamed
+    from ..tools.interconnect import scheduled
+
+    tp = trim_point if trim_point is not None else _trim()
+    bias_names = [f"b_{n}" for n in STATE_NAMES]
+    n = len(STATE_NAMES)
+    adder = ct.nlsys(None, lambda t, x, u, params: u[:n] + u[n:],
+                     inputs=list(STATE_NAMES) + bias_names,
+                     outputs=list(MEASURED), name="bias")
+    law = renamed(controller_system("none", gains),
+                  inputs=dict(zip(STATE_NAMES, MEASURED)))
+    inputs = ["yr_V", "yr_h"] + list(DISTURBANCE_NAMES) + bias_names
+    sys = scheduled(ct.interconnect(
+        [plant_system(), law, adder], inputs=inputs,
+        outputs=list(OUTPUT_NAMES), name="ahv_biased"))
+    ueq = np.concatenate([[tp.x[0], tp.x[2]], np.zeros(len(inputs) - 2)])
+    G = np.asarray(ct.dcgain(linearize_scaled(sys, tp.x, ueq)))
+    return G[:, len(inputs) - n:]
 
 
 def eq23_matrices(x, gains: Gains = Gains()) -> dict[str, np.ndarray]:

@@ -190,7 +190,7 @@ def reproduce(out_dir: str | os.PathLike, *, t_final: float | None = None,
               progress: Callable[[str], None] | None = print,
               dpi: int = 110, actuators=None, sensors=None,
               resume: bool = False, sampling: dict | None = None,
-              sensor_lag=None, spec=None) -> list[RunMetrics]:
+              sensor_lag=None, faults=None, spec=None) -> list[RunMetrics]:
     """Run the paper's six runs and write figures and metrics.
 
     Parameters
@@ -221,6 +221,8 @@ def reproduce(out_dir: str | os.PathLike, *, t_final: float | None = None,
         (default: the paper's continuous loop).
     sensor_lag : SensorLag, optional
         A first-order lag of the measurements.
+    faults : sequence of Fault, optional
+        Faults in every run (:class:`ahvctl.Fault`; the titles say so).
     spec : LoopSpec, optional
         The loop of every run, instead of the settings above (its
         controller is replaced by NDOBC and the baseline in turn).
@@ -232,7 +234,8 @@ def reproduce(out_dir: str | os.PathLike, *, t_final: float | None = None,
     from .records import study_spec
 
     base = study_spec(spec, actuators=actuators, sensors=sensors,
-                      sensor_lag=sensor_lag, sampling=sampling)
+                      sensor_lag=sensor_lag, faults=faults,
+                      sampling=sampling)
     actuators, sensors, lag = base.actuators, base.sensors, base.sensor_lag
     if base.sampled and not sampling:
         sampling = {"sample_time": base.sample_time,
@@ -277,7 +280,9 @@ def reproduce(out_dir: str | os.PathLike, *, t_final: float | None = None,
          is not None else "",
          f" - sampled at Ts = {sampling['sample_time']:g} s "
          f"({sampling.get('observer') or 'implicit'} NDO)" if sampling
-         else ""])
+         else "",
+         " - faults " + ", ".join(f.label() for f in base.faults)
+         if base.faults else ""])
     store = out / "runs"
     fresh = not (store / "config.json").exists()
     open_store(store, {"t_final": t_final, "dt": dt,
@@ -286,6 +291,8 @@ def reproduce(out_dir: str | os.PathLike, *, t_final: float | None = None,
                          "sensors": None if sensors is None
                          else repr(sensors),
                          **({"sensor_lag": repr(lag)} if lag else {}),
+                         **({"faults": [f.label() for f in base.faults]}
+                            if base.faults else {}),
                          **({"sampling": sampling} if sampling else {})},
                  resume)
     try:

@@ -184,7 +184,7 @@ def run_sweep(deltas: np.ndarray, controllers: Sequence[str] = (
         jobs: int | None = None, scheduler: str | None = None,
         progress: Callable[[int, int, int], None] | None = None,
         actuators=None, sensors=None, engine: str = "batch",
-        sampling: dict | None = None, sensor_lag=None,
+        sampling: dict | None = None, sensor_lag=None, faults=None,
         spec=None) -> SweepResult:
     """Run every sample of the box with every controller.
 
@@ -221,6 +221,8 @@ def run_sweep(deltas: np.ndarray, controllers: Sequence[str] = (
         ``'interconnect'`` engine runs.
     sensor_lag : SensorLag, optional
         A first-order lag of the measurements in every run.
+    faults : sequence of Fault, optional
+        Faults in every run (:class:`ahvctl.Fault`).
     spec : LoopSpec, optional
         The loop of every run, instead of the settings above (its
         controller is replaced by each of ``controllers``).
@@ -235,7 +237,8 @@ def run_sweep(deltas: np.ndarray, controllers: Sequence[str] = (
     from ..tools.runner import run_tasks
 
     base = study_spec(spec, actuators=actuators, sensors=sensors,
-                      sensor_lag=sensor_lag, sampling=sampling)
+                      sensor_lag=sensor_lag, faults=faults,
+                      sampling=sampling)
     _check_engine(engine, base)
     deltas = np.atleast_2d(np.asarray(deltas, dtype=float))
     if deltas.shape[1] != len(PERTURBATION_NAMES):
@@ -345,7 +348,7 @@ def run_sweep_study(out_dir, deltas, controllers=("ndobc", "baseline",
                     actuators=None, sensors=None, engine: str = "batch",
                     resume: bool = False, config: dict | None = None,
                     sampling: dict | None = None, sensor_lag=None,
-                    spec=None) -> SweepResult:
+                    faults=None, spec=None) -> SweepResult:
     """A sweep that writes as it goes: ``sweep.csv`` gets one flushed row
     per finished run (its error trace in ``traces/`` first), ``resume``
     runs only the missing ones, SIGINT/SIGTERM stop it cleanly
@@ -354,7 +357,7 @@ def run_sweep_study(out_dir, deltas, controllers=("ndobc", "baseline",
 
     ``config`` (the command's options) is recorded beside the CSV and must
     match on resume.  A worker that dies twice on a run records it as
-    ``worker_lost``.  ``sampling``, ``sensor_lag``, ``spec``: as
+    ``worker_lost``.  ``sampling``, ``sensor_lag``, ``faults``, ``spec``: as
     :func:`run_sweep`.
     """
     from pathlib import Path
@@ -362,7 +365,8 @@ def run_sweep_study(out_dir, deltas, controllers=("ndobc", "baseline",
     from ..tools.runner import RowFile, run_tasks
 
     base = study_spec(spec, actuators=actuators, sensors=sensors,
-                      sensor_lag=sensor_lag, sampling=sampling)
+                      sensor_lag=sensor_lag, faults=faults,
+                      sampling=sampling)
     _check_engine(engine, base)
     deltas = np.atleast_2d(np.asarray(deltas, dtype=float))
     out = Path(out_dir)
@@ -374,6 +378,8 @@ def run_sweep_study(out_dir, deltas, controllers=("ndobc", "baseline",
                 "sensors": repr(base.sensors),
                 **({"sensor_lag": repr(base.sensor_lag)}
                    if base.sensor_lag else {}),
+                **({"faults": [f.label() for f in base.faults]}
+                   if base.faults else {}),
                 **({"sampling": sampling} if sampling else {}),
                 **(config or {})}
     from ..sim.prepare import time_grid
