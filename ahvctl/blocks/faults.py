@@ -8,22 +8,22 @@ study :mod:`ahvctl.studies.faults` measures which faults it absorbs.
 
 Kinds (:data:`FAULT_KINDS`), each from its time ``t`` on:
 
-=================  ==========================================================
-``elevator-loss``  the surface produces ``k delta_e`` (effectiveness
-                   ``value = k`` in [0, 1]; optionally ramped)
-``elevator-stuck`` the surface stays where it was at ``t`` (``value`` None),
-                   or at the angle ``value`` [rad], whatever the command
-``elevator-bias``  a constant offset ``value`` [rad] on the surface
-                   (optionally ramped)
-``throttle-loss``  the engine receives ``k beta_c`` (``value = k`` in [0, 1];
-                   optionally ramped)
-``throttle-stuck`` beta_c frozen at its value at ``t`` (or at ``value``)
-``sensor-bias``    an offset ``value`` (the state's unit) on the reading of
-                   ``state`` (optionally ramped)
-``sensor-drift``   an offset growing at ``value`` per second on ``state``
-``sensor-freeze``  the reading of ``state`` holds its value at ``t`` (a
-                   dropped-out sensor)
-=================  ==========================================================
+* ``elevator-loss``: the surface produces ``k delta_e`` (effectiveness
+  ``value = k`` in [0, 1]; optionally ramped);
+* ``elevator-stuck``: the surface stays where it was at ``t`` (``value``
+  None), or at the angle ``value`` [rad], whatever the command;
+* ``elevator-bias``: a constant offset ``value`` [rad] on the surface
+  (optionally ramped);
+* ``throttle-loss``: the engine receives ``k beta_c`` (``value = k`` in
+  [0, 1]; optionally ramped);
+* ``throttle-stuck``: beta_c frozen at its value at ``t`` (or at
+  ``value``);
+* ``sensor-bias``: an offset ``value`` (the state's unit) on the reading
+  of ``state`` (optionally ramped);
+* ``sensor-drift``: an offset growing at ``value`` per second on
+  ``state``;
+* ``sensor-freeze``: the reading of ``state`` holds its value at ``t`` (a
+  dropped-out sensor).
 
 Where they act.  Surface and engine faults sit between what the loop
 knows and the plant: the controller's output (with actuators, the

@@ -11,9 +11,9 @@ KERNELS_MARKER = "# --- kernels ---"
 PACKAGE = Path(__file__).resolve().parent.parent
 #: Files (relative to the package) whose kernels are copied into the
 #: generated module, in order: the blocks' kernels, the fault profiles,
-#: then the fused loop of the batch engine, which calls them.  They are read as text, not
-#: imported: numba's disk cache tracks only the file a function is defined
-#: in (see ahvctl/blocks/kernels.py).
+#: then the fused loop of the batch engine, which calls them.  They are
+#: read as text, not imported: numba's disk cache tracks only the file a
+#: function is defined in (see ahvctl/blocks/kernels.py).
 KERNEL_SOURCES = ("blocks/kernels.py", "blocks/faults.py", "sim/fused.py")
 #: Files whose text determines the generated module (its cache key).
 SOURCES = ("model/equations.py", "model/codegen.py", "model/generate.py",

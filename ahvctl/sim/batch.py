@@ -36,13 +36,13 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
-from ..blocks.faults import fault_table, fault_value_k
 from ..blocks.actuators import (
     ActuatorLimits,
     BandLimitedNoise,
     check_trim_within,
 )
 from ..blocks.controllers import GAIN_NAMES, Gains, control_law, law_coefficients
+from ..blocks.faults import fault_table, fault_value_k
 from ..blocks.observer import ndo_gains
 from ..blocks.trim import trim
 from ..constants import (

@@ -45,14 +45,14 @@ from ..blocks.actuators import (
     sensor_system,
 )
 from ..blocks.controllers import Gains, controller_system
+from ..blocks.discrete import (
+    discrete_controller_system,
+    discrete_observer_system,
+)
 from ..blocks.faults import (
     EFFECTIVE,
     actuator_fault_system,
     sensor_fault_system,
-)
-from ..blocks.discrete import (
-    discrete_controller_system,
-    discrete_observer_system,
 )
 from ..blocks.observer import observer_system
 from ..blocks.plant import plant_system

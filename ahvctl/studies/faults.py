@@ -6,11 +6,15 @@ scenario from the nominal trim with the fault from ``t_fault`` on, on the
 compiled batch engine.  Each run gives a row of ``faults.csv`` (streamed,
 resumable, as the other studies: :mod:`ahvctl.tools.runner`):
 
-``end_err_V, end_err_h``      the tracking errors at the end of the run;
-``peak_err_V, peak_err_h``    the largest |error| after the fault;
-``status, t_fail``            ``ok`` or how and when the run failed;
-``pred_err_V, pred_err_h``    for a sensor bias, the end errors the loop's
-                              structure predicts (below), else empty.
+``end_err_V, end_err_h``
+    the tracking errors at the end of the run;
+``peak_err_V, peak_err_h``
+    the largest absolute error after the fault;
+``status, t_fail``
+    ``ok``, or how and when the run failed;
+``pred_err_V, pred_err_h``
+    for a sensor bias, the end errors the loop's structure predicts
+    (below), else empty.
 
 Predictions.  A constant bias ``b`` on the reading of a state: the
 baseline loop (plant + NDI) is smooth, and its linearisation at trim gives
@@ -425,8 +429,8 @@ def fault_report(rows, controllers, config) -> str:
 
 
 def fault_figures(rows, controllers, out_dir, dpi: int = 110) -> list[str]:
-    """A heat map per kind: log10 of the end |e_h| [ft] per severity and
-    controller (per state for the sensor kinds); failed runs crossed, with
+    """A heat map per kind: log10 of the end altitude error [ft] per
+    severity and controller (per state for the sensor kinds); failed runs crossed, with
     the time of failure."""
     import matplotlib
     if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps"):
