@@ -14,8 +14,6 @@ from ahvctl.cli import main
 from ahvctl.errors import UnsupportedBlockError
 from ahvctl.studies.faults import fault_controllers, fault_grid, run_faults
 
-pytestmark = pytest.mark.xdist_group("batch")
-
 
 def run_main(args, capsys):
     try:
