@@ -17,7 +17,9 @@ run on the same machine; the guarantee is 1e-9 relative).
 Covered: the three controllers (``ndobc``, ``baseline``, ``naive``) with
 the paper's or other gains, ideal or limited actuators
 (:class:`~ahvctl.blocks.actuators.ActuatorLimits`), with or without sensor noise
-(:class:`~ahvctl.blocks.actuators.SensorNoise`), either observer input -- every
+(:class:`~ahvctl.blocks.actuators.SensorNoise`), a sensor lag, faults
+(:class:`ahvctl.Fault`: their holds reset at RK4 stops, as
+:class:`ahvctl.tools.solvers.RK4` does), either observer input -- every
 loop ``ahvctl sweep`` offers -- with RK4 steps split at switches or not.
 Not covered (a clear error): blocks of one's own, other integration methods.
 Failures are results, not exceptions: ``status`` is ``'ok'``,
@@ -241,15 +243,15 @@ def simulate_batch(scenario, controller="ndobc", perturbations=None, *,
     spec : LoopSpec, optional
         The loop (instead of ``controller`` and the settings).  The engine
         runs the named controllers with the paper's NDO, actuators,
-        sensor noise and a sensor lag (:data:`SUPPORTED_PARTS`); it refuses
+        sensor noise, a sensor lag and faults (:data:`SUPPORTED_PARTS`); it refuses
         any other part of a spec by name (blocks of one's own, the sampled
         loop: run those with :func:`ahvctl.simulate`).
     t_final, dt : float
         Horizon (default the scenario's) and RK4 step [s].
     **settings
         The fields of :class:`~ahvctl.sim.spec.LoopSpec` as a shorthand
-        (``actuators``, ``sensors``, ``sensor_lag``, ``observer_input``,
-        ``gains``, ``ndo_lambda``, ``ndo_L``).
+        (``actuators``, ``sensors``, ``sensor_lag``, ``faults``,
+        ``observer_input``, ``gains``, ``ndo_lambda``, ``ndo_L``).
     resolve_switches : bool
         As for :func:`ahvctl.simulate`.
     jobs : int, optional

@@ -19,8 +19,10 @@ run preparation read offsets from it, never type them.
 
 Blocks are wired by signal name and keep their documented names: the
 builder renames a copy's outputs to ``delta_e_cmd, beta_c_cmd`` (with
-actuators) and its state inputs to ``V_meas ...`` (with sensors or a
-sensor lag).  The baseline loop (``controller='baseline'``) has no
+actuators), its state inputs to ``V_meas ...`` (with sensors, a sensor
+lag or sensor faults) and the plant's inputs to ``delta_e_eff,
+beta_c_eff`` (with surface or engine faults: the fault block sits between
+them and ``delta_e, beta_c``, which the NDO reads).  The baseline loop (``controller='baseline'``) has no
 observer: the controller has no ``w_hat`` inputs.
 
 Parameters of the blocks have distinct names (plant ``D_*``, observer
@@ -123,7 +125,7 @@ class LoopBlocks:
     continuous : list of control.InputOutputSystem
         Continuous-time blocks, in state order: plant, (continuous NDO),
         (controller, continuous loop only), (elevator, engine limit),
-        (sensors), (sensor lag).
+        (actuator faults), (sensors), (sensor lag), (sensor faults).
     discrete : list of control.InputOutputSystem
         The discrete blocks of a sampled loop (observer, controller);
         empty for the continuous loop.

@@ -106,9 +106,11 @@ def simulate(controller="ndobc", *, spec: LoopSpec | None = None,
         builds the spec (refused with a prebuilt ``loop``):
 
         ``actuators`` (ActuatorLimits), ``sensors`` (SensorNoise),
-        ``sensor_lag`` (SensorLag), ``observer_input`` ({'actual',
-        'command'}), ``gains``, ``ndo_lambda``, ``ndo_L``, ``observer``
-        -- blocks off by default; an elevator actuator starts at the
+        ``sensor_lag`` (SensorLag), ``faults`` (a list of
+        :class:`ahvctl.Fault`: the loop then also outputs
+        ``delta_e_eff, beta_c_eff``, what the plant receives),
+        ``observer_input`` ({'actual', 'command'}), ``gains``,
+        ``ndo_lambda``, ``ndo_L``, ``observer`` -- blocks off by default; an elevator actuator starts at the
         nominal trim's delta_e, at rest, a sensor lag at the plant's
         initial state.
 
