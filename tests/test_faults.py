@@ -197,20 +197,20 @@ def test_label_round_trip_property(fault):
     assert Fault.parse(fault.label()) == fault
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: Fault.label() writes numbers "
-                   "with '%g' (6 significant digits), so parse(label()) is "
-                   "another fault for a value or time with more digits")
 def test_label_keeps_every_digit():
+    """The label writes a number with every digit it needs (a %g label
+    would read back as k = 0.123457, another fault)."""
     f = Fault("elevator-loss", 0.123456789, t=60.0)
-    assert Fault.parse(f.label()) == f        # label: elevator-loss:0.123457@60
+    assert f.label() == "elevator-loss:0.123456789@60"
+    assert Fault.parse(f.label()) == f
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: Fault.label() writes t >= 1e6 "
-                   "s as '1e+06', and parse() reads the '+' as the start of "
-                   "the ramp: t = 1 s, ramp = 6 s, without an error")
 def test_label_of_a_large_time_reads_back():
-    f = Fault("elevator-loss", 0.5, t=1e6)
-    assert Fault.parse(f.label()) == f        # label: elevator-loss:0.5@1e+06
+    """An exponent's sign is not a ramp: t = 1e6 s reads back as itself,
+    with and without a ramp after it."""
+    for f in (Fault("elevator-loss", 0.5, t=1e6),
+              Fault("sensor-bias", 1e-7, t=2.5e6, state="h", ramp=1e6)):
+        assert Fault.parse(f.label()) == f
 
 
 # ---------------------------------------------------------------------------
@@ -720,18 +720,7 @@ def healthy_sampled():
     return ahvctl.simulate("ndobc", t_final=8.0, sample_time=DT)
 
 
-HOLD_AT_A_SAMPLE = ("BUG: in the sampled loop a hold at a sample instant "
-                    "(elevator-/throttle-stuck where it was at t = k Ts) "
-                    "keeps the command of the sample before (held over "
-                    "[t - Ts, t)), not the one of t that the outputs show "
-                    "at t and the plant then never receives")
-
-
-@pytest.mark.parametrize("fault", [
-    pytest.param(f, marks=pytest.mark.xfail(strict=True,
-                                            reason=HOLD_AT_A_SAMPLE))
-    if f.holds and f.target != "sensor" and f.t == 5.0 else f
-    for f in SAMPLED_KINDS], ids=Fault.label)
+@pytest.mark.parametrize("fault", SAMPLED_KINDS, ids=Fault.label)
 def test_sampled_loop_runs_every_kind(healthy_sampled, fault):
     r = ahvctl.simulate("ndobc", t_final=8.0, sample_time=DT,
                         faults=[fault])
@@ -756,7 +745,6 @@ def test_sampled_stuck_between_samples_holds_that_samples_command(
     assert not np.array_equal(o["beta_c"][501:], o["beta_c_eff"][501:])
 
 
-@pytest.mark.xfail(strict=True, reason=HOLD_AT_A_SAMPLE)
 @pytest.mark.parametrize("kind, signal", [("elevator-stuck", "delta_e"),
                                           ("throttle-stuck", "beta_c")])
 def test_sampled_stuck_at_a_sample_holds_that_samples_command(

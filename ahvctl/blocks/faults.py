@@ -238,15 +238,17 @@ class Fault:
         return self.onset != self.t
 
     def label(self) -> str:
-        """The fault in its text form (:meth:`parse` reads it back)."""
+        """The fault in its text form (:meth:`parse` reads it back to an
+        equal fault: numbers are written with every digit they need)."""
         head = self.kind
         if self.state is not None:
             head += f":{self.state}"
             if self.value is not None:
-                head += f"={self.value:g}"
+                head += f"={_text(self.value)}"
         elif self.value is not None:
-            head += f":{self.value:g}"
-        tail = f"@{self.t:g}" + (f"+{self.ramp:g}" if self.ramp else "")
+            head += f":{_text(self.value)}"
+        tail = f"@{_text(self.t)}" + (f"+{_text(self.ramp)}" if self.ramp
+                                      else "")
         return head + tail
 
     @classmethod
@@ -261,8 +263,8 @@ class Fault:
         if not isinstance(text, str):
             raise InputError(f"a fault is written {FAULT_SYNTAX}; got "
                              f"{text!r}")
-        m = re.fullmatch(r"\s*([a-z-]+)(?::([^@]*))?(?:@([^+]*)(?:\+(.*))?)?"
-                         r"\s*", text)
+        m = re.fullmatch(r"\s*([a-z-]+)(?::([^@]*))?(?:@(" + _NUMBER + r")"
+                         r"(?:\+(.*))?)?\s*", text)
         kinds = ", ".join(FAULT_KINDS)
         if m is None or m.group(1) not in FAULT_KINDS:
             raise ChoiceError(f"bad fault {text!r}: write {FAULT_SYNTAX}; "
@@ -282,6 +284,16 @@ class Fault:
         except ValueError as exc:
             raise InputError(f"bad fault {text!r} ({exc}): write "
                              f"{FAULT_SYNTAX}; kinds: {kinds}") from None
+
+
+#: A number in a fault's text form (its exponent's sign is not a ramp).
+_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[^+]*"
+
+
+def _text(value: float) -> str:
+    """A number as short as it reads back exactly."""
+    short = f"{value:g}"
+    return short if float(short) == value else repr(float(value))
 
 
 def _code(fault: Fault) -> int:

@@ -257,9 +257,19 @@ def simulate_sampled(controller="ndobc", *, spec: LoopSpec | None = None,
             return Dj[0] + (2.0 * theta) * (Dj[1] - Dj[0])
         return Dj[1] + (2.0 * theta - 1.0) * (Dj[2] - Dj[1])
 
+    # a reset at a sample instant takes the signals after that sample's
+    # hold (the held commands are right-continuous): applied in the loop
+    # below; the others end an RK4 step where they fall
+    at_sample: dict = {}
+    between = []
+    for t_s, fn in rk4_stops(cont, T[-1], u_at):
+        k = round(t_s / Ts)
+        if abs(k * Ts - t_s) <= 1e-9 * dt:
+            at_sample.setdefault(k * per, []).append(fn)
+        else:
+            between.append((t_s, fn))
     solver = RK4(fun, 0.0, xc, float(T[-1]), dt=dt, switches=switches,
-                 stops=rk4_stops(cont, T[-1], u_at))
-    xc = solver.y                   # a reset at t = 0 sets it
+                 stops=between)
 
     Yc = np.empty((cont.noutputs, len(T)))
     Yd = np.empty((disc.noutputs, len(T)))
@@ -284,6 +294,12 @@ def simulate_sampled(controller="ndobc", *, spec: LoopSpec | None = None,
                     # the update reads them as they are over the sample
                     ud = np.concatenate([yc[sample_idx], yr[:, j]])
                 xd_next = disc._rhs(t, xd, ud) if disc.nstates else xd
+                if j in at_sample:
+                    cur["j"] = min(j, n - 1)
+                    for fn in at_sample[j]:
+                        xc = fn(t, xc)
+                    solver.y = xc
+                    yc = cont._out(t, xc, uc)
             except (ArithmeticError, ValueError) as exc:
                 if not diverged(exc, xd, ud):
                     raise       # SingularDecouplingError, bad input: as is
