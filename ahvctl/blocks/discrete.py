@@ -160,80 +160,6 @@ STARTED = "started"
 #: States of the implicit observer whose combination gives w_hat.
 Z1_STATES = tuple(f"z1_{n}" for n in XBAR_NAMES)
 
-#: Newton on the cubic stops when a step is below this fraction of rho.
-_NEWTON_RTOL = 4.0 * np.finfo(float).eps
-_NEWTON_MAXITER = 100
-
-
-# ---------------------------------------------------------------------------
-# the implicit step (one channel, plain floats)
-# ---------------------------------------------------------------------------
-def _cubic_root(a: float, b: float, E: float) -> float:
-    """The positive root of ``rho^3 + a rho^2 + b rho = E`` (a, b >= 0, E > 0).
-
-    Newton's method from the smallest of the bounds ``E^(1/3)``,
-    ``sqrt(E/a)``, ``E/b`` (each term alone is at most E, and the largest
-    term is at least E/3, so the start is within a factor 3 of the root).
-    The cubic is convex and increasing on rho > 0: the iterates decrease
-    monotonically to the root.  Stops when a step is below
-    ``_NEWTON_RTOL * rho`` or makes no progress in floating point.
-    """
-    r = E ** (1.0 / 3.0)
-    if a > 0.0:
-        r = min(r, sqrt(E / a))
-    if b > 0.0:
-        r = min(r, E / b)
-    for _ in range(_NEWTON_MAXITER):
-        q = ((r + a) * r + b) * r - E
-        if q <= 0.0:
-            return r
-        step = q / ((3.0 * r + 2.0 * a) * r + b)
-        if not step > _NEWTON_RTOL * r:
-            return r - step
-        r -= step
-    raise ArithmeticError(f"Newton did not converge on rho^3 + {a:g} rho^2 "
-                          f"+ {b:g} rho = {E:g}")
-
-
-def implicit_ndo_step(z0: float, z1: float, z2: float, F: float, y: float,
-                      Ts: float, k0: float, c1: float, k2: float
-                      ) -> tuple[float, float, float]:
-    """One sample of the implicit discretisation of eq. (15), one channel.
-
-    Parameters
-    ----------
-    z0, z1, z2 : float
-        The observer's state after the previous sample (module docstring:
-        ``z0 = xbar_hat``, ``z1``, ``z2 = w_dot_hat``).
-    F : float
-        Known part of xbar' over the sample (held).
-    y : float
-        The new measurement xbar(t_k).
-    Ts : float
-        Sample time [s].
-    k0, c1, k2 : float
-        Injection gains ``lambda0 L^(1/3)``, ``lambda1 L^(1/2) sqrt(k0)``,
-        ``lambda2 L``.
-
-    Returns
-    -------
-    (z0, z1, z2) after the sample; the estimates are ``xbar_hat = z0``,
-    ``w_hat = z1 + Ts/2 z2``, ``w_dot_hat = z2``.
-    """
-    e = (z0 + Ts * (F + z1) + Ts * Ts * z2) - y
-    c = Ts * Ts * Ts * k2
-    if abs(e) <= c:             # on the sliding set: sigma = 0, s in [-1, 1]
-        s = e / c
-        sigma = psi1 = 0.0
-    else:
-        rho = _cubic_root(Ts * k0, Ts * Ts * c1, abs(e) - c)
-        s = copysign(1.0, e)
-        psi1 = s * rho
-        sigma = psi1 * rho * rho
-    z2n = z2 - Ts * k2 * s
-    return y + sigma, z1 + Ts * (z2n - c1 * psi1), z2n
-
-
 def implicit_ndo_estimates(z0: float, z1: float, z2: float, Ts: float
                            ) -> tuple[float, float, float]:
     """The estimates (xbar_hat, w_hat, w_dot_hat) from the implicit
@@ -417,3 +343,86 @@ def discrete_controller_system(compensation: str = "full",
 
     block = ct.nlsys(update, None, states=["u_delta_e", "u_beta_c"], **common)
     return declare_feedthrough(block, False)
+
+
+def _jit(f):            # in the generated module: numba.njit and its forms
+    return f
+
+
+_jit_inline = _jit_noref = _jit
+
+
+# --- kernels ---
+# The implicit NDO's step (from ahvctl/blocks/discrete.py), also compiled
+# into the batch engine's sampled-data loop.
+#: Newton on the cubic stops when a step is below this fraction of rho.
+_NEWTON_RTOL = 4.0 * np.finfo(float).eps
+_NEWTON_MAXITER = 100
+
+
+@_jit_inline
+def _cubic_root(a: float, b: float, E: float) -> float:
+    """The positive root of ``rho^3 + a rho^2 + b rho = E`` (a, b >= 0, E > 0).
+
+    Newton's method from the smallest of the bounds ``E^(1/3)``,
+    ``sqrt(E/a)``, ``E/b`` (each term alone is at most E, and the largest
+    term is at least E/3, so the start is within a factor 3 of the root).
+    The cubic is convex and increasing on rho > 0: the iterates decrease
+    monotonically to the root.  Stops when a step is below
+    ``_NEWTON_RTOL * rho`` or makes no progress in floating point.
+    """
+    r = E ** (1.0 / 3.0)
+    if a > 0.0:
+        r = min(r, sqrt(E / a))
+    if b > 0.0:
+        r = min(r, E / b)
+    for _ in range(_NEWTON_MAXITER):
+        q = ((r + a) * r + b) * r - E
+        if q <= 0.0:
+            return r
+        step = q / ((3.0 * r + 2.0 * a) * r + b)
+        if not step > _NEWTON_RTOL * r:
+            return r - step
+        r -= step
+    raise ArithmeticError("Newton's method did not converge on the implicit "
+                          "NDO's cubic")
+
+
+@_jit_inline
+def implicit_ndo_step(z0: float, z1: float, z2: float, F: float, y: float,
+                      Ts: float, k0: float, c1: float, k2: float
+                      ) -> tuple[float, float, float]:
+    """One sample of the implicit discretisation of eq. (15), one channel.
+
+    Parameters
+    ----------
+    z0, z1, z2 : float
+        The observer's state after the previous sample (module docstring:
+        ``z0 = xbar_hat``, ``z1``, ``z2 = w_dot_hat``).
+    F : float
+        Known part of xbar' over the sample (held).
+    y : float
+        The new measurement xbar(t_k).
+    Ts : float
+        Sample time [s].
+    k0, c1, k2 : float
+        Injection gains ``lambda0 L^(1/3)``, ``lambda1 L^(1/2) sqrt(k0)``,
+        ``lambda2 L``.
+
+    Returns
+    -------
+    (z0, z1, z2) after the sample; the estimates are ``xbar_hat = z0``,
+    ``w_hat = z1 + Ts/2 z2``, ``w_dot_hat = z2``.
+    """
+    e = (z0 + Ts * (F + z1) + Ts * Ts * z2) - y
+    c = Ts * Ts * Ts * k2
+    if abs(e) <= c:             # on the sliding set: sigma = 0, s in [-1, 1]
+        s = e / c
+        sigma = psi1 = 0.0
+    else:
+        rho = _cubic_root(Ts * k0, Ts * Ts * c1, abs(e) - c)
+        s = copysign(1.0, e)
+        psi1 = s * rho
+        sigma = psi1 * rho * rho
+    z2n = z2 - Ts * k2 * s
+    return y + sigma, z1 + Ts * (z2n - c1 * psi1), z2n

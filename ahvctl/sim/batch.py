@@ -44,11 +44,13 @@ from ..blocks.actuators import (
     check_trim_within,
 )
 from ..blocks.controllers import GAIN_NAMES, Gains, control_law, law_coefficients
+from ..blocks.discrete import check_sample_time
 from ..blocks.faults import fault_table, fault_value_k
 from ..blocks.observer import ndo_gains
 from ..blocks.trim import trim
 from ..constants import (
     DEFAULT_DT,
+    NDO_STATES,
     PAPER_PERTURBATION_BOUND,
     PERTURBATION_NAMES,
     SINGULAR_RTOL,
@@ -133,6 +135,7 @@ class BatchResult:
     actuators: ActuatorLimits | None = None
     effective: np.ndarray | None = None
     faulty_inputs: bool = False
+    estimates: np.ndarray | None = None
     _rate: np.ndarray | None = field(default=None, repr=False)
 
     def _rows(self, i: int) -> dict:
@@ -142,11 +145,16 @@ class BatchResult:
         rows = {n: X[k] for k, n in enumerate(STATE_NAMES)}
         rows.update(delta_e=self.inputs[i, :, 0], beta_c=self.inputs[i, :, 1])
         zero = np.zeros(len(self.time))
-        ndo = [k for k, lb in enumerate(labels) if lb.startswith("ndo_")]
         for n in W_HAT:
             rows[n] = zero
-        for k in ndo:
-            rows[labels[k][4:]] = X[k]
+        if self.estimates is not None:      # the sampled loop's, as held
+            if any(lb.startswith("ndo_") for lb in labels):
+                for k, n in enumerate(NDO_STATES):
+                    rows[n] = self.estimates[i, :, k]
+        else:
+            for k, lb in enumerate(labels):
+                if lb.startswith("ndo_"):
+                    rows[lb[4:]] = X[k]
         rows.update(delta_e_cmd=self.commands[i, :, 0],
                     beta_c_cmd=self.commands[i, :, 1])
         if self.actuators is not None:
@@ -206,7 +214,10 @@ class RunView:
 #: What the batch engine runs beyond the plant and a named controller
 #: (:meth:`ahvctl.sim.spec.LoopSpec.parts`), and the blocks its fused loop
 #: has kernels for (:func:`ahvctl.sim.loop.state_layout` names).
-SUPPORTED_PARTS = frozenset({"actuators", "sensors", "sensor_lag", "faults"})
+SUPPORTED_PARTS = frozenset({
+    "actuators", "sensors", "sensor_lag", "faults", "sampling",
+    "computation delay", "observer 'implicit'", "observer 'explicit'",
+    "observer 'continuous'"})
 KERNEL_BLOCKS = frozenset({"plant", "ndo", "controller", "elevator",
                            "engine_limit", "sensors", "sensor_lag",
                            "actuator_faults", "sensor_faults"})
@@ -289,6 +300,11 @@ def simulate_batch(scenario, controller="ndobc", perturbations=None, *,
     check_step(spec, dt)
     key = repr((sc, spec, float(tf), float(dt), bool(resolve_switches)))
     run = _RUNS.get(key)
+    if run is None and spec.sampled:
+        T = time_grid(tf, dt)
+        check_sample_time(spec.sample_time, dt, tf)
+        run = _SampledRun.build_sampled(spec, sc, T, dt, resolve_switches)
+        _RUNS[key] = run
     if run is None:         # the same study's next samples reuse it
         T = time_grid(tf, dt)
         T_in, U, jumps = loop_inputs(T, sc.command, sc.disturbance,
@@ -332,13 +348,18 @@ def simulate_batch(scenario, controller="ndobc", perturbations=None, *,
                                  initargs=(os.getpid(),)) as pool:
             parts = list(pool.map(run.run, [P[c] for c in chunks]))
     if len(parts) == 1:
-        Y, Uo, status, t_fail, messages = parts[0]
+        bufs, status, t_fail, messages = parts[0]
     else:
-        Y = np.concatenate([p[0] for p in parts])
-        Uo = np.concatenate([p[1] for p in parts])
-        status = np.concatenate([p[2] for p in parts])
-        t_fail = np.concatenate([p[3] for p in parts])
-        messages = [m for p in parts for m in p[4]]
+        bufs = [np.concatenate([p[0][k] for p in parts])
+                for k in range(len(parts[0][0]))]
+        status = np.concatenate([p[1] for p in parts])
+        t_fail = np.concatenate([p[2] for p in parts])
+        messages = [m for p in parts for m in p[3]]
+    Y, Uo = bufs[0], bufs[1]
+    estimates = None
+    if len(bufs) > 2:               # the sampled loop: discrete states too
+        Y = np.concatenate([Y, bufs[2]], axis=2)
+        estimates = bufs[3]
     rate = None
     if spec.actuators is not None:
         e = run.layout["elevator"].start
@@ -350,7 +371,8 @@ def simulate_batch(scenario, controller="ndobc", perturbations=None, *,
         messages=messages, perturbations=P,
         state_labels=list(run.state_labels), name=run.name,
         actuators=spec.actuators, effective=Uo[:, :, 4:6],
-        faulty_inputs="actuator_faults" in run.block_names, _rate=rate)
+        faulty_inputs="actuator_faults" in run.block_names,
+        estimates=estimates, _rate=rate)
 
 
 def _surface_rates(delta, r, limits):
@@ -424,9 +446,8 @@ class _Run:
             raise UnsupportedBlockError(
                 f"{loop.name}: the fused loop needs the plant's states "
                 f"first, got {layout['plant']}")
-        has_ndo = compensation != "none"
         cfg = np.zeros(fused.N_CFG, dtype=np.int64)
-        cfg[fused.CFG_NDO] = has_ndo
+        cfg[fused.CFG_NDO] = "ndo" in layout       # a continuous NDO
         cfg[fused.CFG_ACT] = actuators is not None
         cfg[fused.CFG_NOISE] = sensors is not None
         cfg[fused.CFG_NDO_CMD] = (spec.observer_input == "command"
@@ -458,14 +479,33 @@ class _Run:
                    state_labels=list(loop.state_labels),
                    block_names=tuple(b.name for b in loop.syslist))
 
-    def run(self, P: np.ndarray):
-        kernel = compiled().module.run_loop_k
+    def _buffers(self, n: int, m: int) -> list:
+        """The arrays the kernel fills, per run: the loop's states and the
+        plant's inputs, commands and effective inputs."""
+        return [np.empty((n, m, len(self.X0))), np.empty((n, m, 6))]
+
+    def _call(self, lo, hi, bufs, progress, fail_y) -> int:
+        """One run of the fused loop into ``bufs`` (this run's rows of
+        :meth:`_buffers`) with the plant's constants ``lo, hi``."""
         a = self.arrays
+        return compiled().module.run_loop_k(
+            self.T_in, self.U, self.T, self.X0, a["cfg"], lo, hi,
+            a["c_lo"], a["c_hi"], a["k0"], a["k1"], a["k2"], a["gains"],
+            a["weights"], a["envelope"], SINGULAR_RTOL, a["act"],
+            self.noise_table, a["ts"], a["bias"], a["lag"], a["faults"],
+            a["stops"], self.dt, self.jumps, self.beta_index, _MARGIN,
+            bufs[0], bufs[1], progress, fail_y)
+
+    def _blank(self, bufs, rows: int) -> None:
+        """No outputs after a failure (the states from row ``rows`` on)."""
+        bufs[0][rows:] = np.nan
+        bufs[1][:] = np.nan
+
+    def run(self, P: np.ndarray):
         n, m, nx = len(P), len(self.T), len(self.X0)
         # every row is written when a run is ok, its failure below says
         # which are NaN otherwise
-        Y = np.empty((n, m, nx))
-        Uo = np.empty((n, m, 6))
+        bufs = self._buffers(n, m)
         status = np.empty(n, dtype=object)
         t_fail = np.full(n, np.nan)
         messages = []
@@ -475,33 +515,25 @@ class _Run:
                 lo, hi = (np.array(c) for c in branch_constants(row))
                 progress = np.zeros(4)
                 fail_y = np.zeros(nx)
-                Yi, Ui = Y[i], Uo[i]         # the kernel writes into them
+                mine = [b[i] for b in bufs]     # the kernel writes into them
                 try:
-                    code = kernel(
-                        self.T_in, self.U, self.T, self.X0, a["cfg"], lo, hi,
-                        a["c_lo"], a["c_hi"], a["k0"], a["k1"], a["k2"],
-                        a["gains"], a["weights"], a["envelope"],
-                        SINGULAR_RTOL, a["act"], self.noise_table, a["ts"],
-                        a["bias"], a["lag"], a["faults"], a["stops"],
-                        self.dt, self.jumps,
-                        self.beta_index, _MARGIN, Yi, Ui, progress, fail_y)
+                    code = self._call(lo, hi, mine, progress, fail_y)
                     error = None
                 except (ArithmeticError, ValueError) as exc:
                     code, error = 3, exc
                 st, tf, msg = self._outcome(code, error, progress, fail_y)
-                if st == "ok" and not (np.all(np.isfinite(Yi))
-                                       and np.all(np.isfinite(Ui))):
-                    bad = ~(np.all(np.isfinite(Yi), axis=1)
-                            & np.all(np.isfinite(Ui), axis=1))
+                if st == "ok" and not all(np.all(np.isfinite(b))
+                                          for b in mine):
+                    bad = ~np.logical_and.reduce(
+                        [np.all(np.isfinite(b), axis=1) for b in mine])
                     st, tf, msg = ("non-finite",
                                    float(self.T[np.argmax(bad)]),
                                    "non-finite signal")
-                if st != "ok":           # no outputs after a failure
-                    Yi[int(progress[0]):] = np.nan
-                    Ui[:] = np.nan
+                if st != "ok":
+                    self._blank(mine, int(progress[0]))
                 status[i], t_fail[i] = st, tf
                 messages.append(msg)
-        return Y, Uo, status.astype(str), t_fail, messages
+        return bufs, status.astype(str), t_fail, messages
 
     def _outcome(self, code, error, progress, fail_y):
         """(status, t_fail, message) as simulate() would report them."""
@@ -536,14 +568,128 @@ class _Run:
             x = np.array([fault_value_k(t, float(x[j]), 2.0 + j, ftab, y,
                                         len(ftab)) for j in range(7)])
         yr = input_at(self.T_in, self.U, t)[:2]
-        w_hat = (y[self.layout["ndo"]][:6].tolist()
-                 if self.compensation != "none" else None)
+        w_hat = (None if self.compensation == "none" else
+                 y[self.layout["ndo"]][:6].tolist() if "ndo" in self.layout
+                 else [0.0] * 6)
         try:
             control_law(t, x.tolist(), (float(yr[0]), float(yr[1])), w_hat,
                         self.gvals, self.compensation)
         except (EnvelopeError, SingularDecouplingError) as exc:
             return str(exc)
         return "control law failed"          # pragma: no cover
+
+
+@dataclass
+class _SampledRun(_Run):
+    """A run of the sampled-data loop (ahvctl.sim.sampled): the continuous
+    part's arrays (:meth:`_Run.build` of it, in held mode), the discrete
+    part's start and flags, the commands on the grid, the disturbance's
+    stage table."""
+
+    per: int = 1
+    Ts: float = 0.0
+    yr: np.ndarray | None = None
+    D: np.ndarray | None = None
+    xd0: np.ndarray | None = None
+    held0: np.ndarray | None = None
+    scfg: np.ndarray | None = None
+    sstops: np.ndarray | None = None
+
+    @classmethod
+    def build_sampled(cls, spec, sc, T, dt, resolve_switches):
+        from . import fused
+        from .loop import sampled_loop
+        from .prepare import sample_signal
+
+        loop = sampled_loop(spec, backend="numba")
+        Ts = loop.sample_time
+        per = round(Ts / dt)
+        cont, disc = loop.continuous, loop.discrete
+        _check_blocks(cont)
+        unknown = [b.name for b in disc.syslist
+                   if b.name not in ("ndo", "controller")]
+        if unknown:
+            raise UnsupportedBlockError(
+                f"the batch engine has no kernel for the discrete block(s) "
+                f"{', '.join(map(repr, unknown))} of {loop.name}")
+        for b in sc.breakpoints:        # as simulate_sampled refuses them
+            k = round(float(b) / dt)
+            if abs(k * dt - float(b)) > 1e-9 * max(1.0, abs(float(b))):
+                raise InputError(f"disturbance jump at t = {b:g} s is not "
+                                 f"on the plant's step grid (dt = {dt:g} s)")
+        tp = trim()
+        if spec.actuators is not None:
+            check_trim_within(spec.actuators, *tp.u)
+        yr = np.ascontiguousarray(sample_signal(sc.command, T, 2,
+                                                "command").T)
+        n = len(T) - 1
+        eps = 1e-9 * dt
+        stage_t = np.empty(3 * n)
+        stage_t[0::3] = T[:-1] + eps
+        stage_t[1::3] = 0.5 * (T[:-1] + T[1:])
+        stage_t[2::3] = T[1:] - eps
+        D = np.zeros((3 * n, 8))
+        D[:, :6] = sample_signal(sc.disturbance, stage_t, 6,
+                                 "disturbance").T
+        D[:, 6] = np.repeat(T[:-1], 3)
+        D[:, 7] = dt
+        jumps = switch_times((), cont, T[-1]) if resolve_switches else []
+        U = np.vstack([yr.T, np.zeros((6, len(T)))])   # the law's message
+        base = _Run.build(cont, spec, T, T, U, jumps, dt,
+                          initial_state(cont, tp.x, tp.u), resolve_switches)
+        base.arrays["cfg"][fused.CFG_HELD] = 1
+        # resets at sample instants (after the sample's hold) and between
+        stops = base.arrays["stops"]
+        on = [abs(round(t / Ts) * Ts - t) <= 1e-9 * dt for t in stops[:, 0]]
+        on = np.array(on, dtype=bool).reshape(len(stops))
+        sstops = np.column_stack([np.round(stops[on, 0] / Ts) * per,
+                                  stops[on, 1]]).reshape(-1, 2)
+        base.arrays["stops"] = np.ascontiguousarray(stops[~on])
+        method = (spec.observer_method
+                  if CONTROLLERS[spec.controller] != "none" else None)
+        scfg = np.zeros(fused.N_SCFG, dtype=np.int64)
+        scfg[fused.SCFG_METHOD] = {None: fused.M_NONE,
+                                   "explicit": fused.M_EXPLICIT,
+                                   "implicit": fused.M_IMPLICIT,
+                                   "continuous": fused.M_CONTINUOUS}[method]
+        scfg[fused.SCFG_DELAY] = spec.delay
+        scfg[fused.SCFG_NDO_ACTUAL] = (spec.actuators is not None
+                                       and spec.observer_input == "actual")
+        layout_d = state_layout(disc)
+        if "controller" in layout_d:
+            scfg[fused.SCFG_DELAY_AT] = layout_d["controller"].start
+        fields_ = {f: getattr(base, f) for f in base.__dataclass_fields__}
+        fields_.update(name=loop.name,
+                       state_labels=list(cont.state_labels)
+                       + list(disc.state_labels))
+        held0 = (np.array(tp.u, dtype=float) if len(loop.held) == 2
+                 else np.zeros(len(loop.held)))
+        return cls(**fields_, per=per, Ts=Ts, yr=yr, D=D,
+                   xd0=np.asarray(initial_state(disc, tp.x, tp.u),
+                                  dtype=float),
+                   held0=held0, scfg=scfg,
+                   sstops=np.ascontiguousarray(sstops, dtype=float))
+
+    def _buffers(self, n: int, m: int) -> list:
+        """Continuous states, inputs (and held commands), discrete states,
+        the observer's outputs."""
+        return [np.empty((n, m, len(self.X0))), np.empty((n, m, 6)),
+                np.empty((n, m, len(self.xd0))), np.empty((n, m, 18))]
+
+    def _call(self, lo, hi, bufs, progress, fail_y) -> int:
+        a = self.arrays
+        return compiled().module.run_sampled_k(
+            self.T, self.per, self.yr, self.D, self.X0, self.xd0,
+            self.held0, a["cfg"], self.scfg, lo, hi, a["c_lo"], a["c_hi"],
+            a["k0"], a["k1"], a["k2"], a["gains"], a["weights"],
+            a["envelope"], SINGULAR_RTOL, a["act"], self.noise_table,
+            a["ts"], a["bias"], a["lag"], a["faults"], a["stops"],
+            self.sstops, self.dt, self.Ts, self.jumps, self.beta_index,
+            _MARGIN, bufs[0], bufs[2], bufs[1], bufs[3], progress, fail_y)
+
+    def _blank(self, bufs, rows: int) -> None:
+        for b in bufs:
+            b[rows:] = np.nan
 
 
 def _fault_arrays(loop, spec, layout, t_final):

@@ -13,25 +13,33 @@ importing this file binds the plain-Python forms, so that the loop can be
 read, linted and run without numba.
 """
 
+from math import sqrt  # noqa: F401 - as the generated module's header
+
 import numpy as np
 
+from ..blocks.discrete import implicit_ndo_step  # noqa: F401 - as generated
 from ..blocks.faults import fault_value_k  # noqa: F401 - as generated
 from ..blocks.kernels import (  # noqa: F401 - the generated module's names
     N_LIE,
     N_XC,
     THRUST_SWITCH,
+    XBAR_INDEX,
     control_law_to,
     elevator_rate_k,
     elevator_rhs_to,
     ndo_rhs_to,
     plant_rhs_to,
+    rhs_to,
     x_calls_to,
 )
 
 __all__ = ["run_loop_k", "loop_signals_to", "loop_rhs_to", "lag_output_to",
            "lag_rhs_to", "CFG_NDO", "CFG_ACT", "CFG_NOISE", "CFG_NDO_CMD",
            "CFG_LAG", "CFG_NDO_AT", "CFG_ELEVATOR_AT", "CFG_LAG_AT",
-           "CFG_FAULTS", "CFG_SENSOR_FAULTS", "N_CFG",
+           "CFG_FAULTS", "CFG_SENSOR_FAULTS", "CFG_HELD", "N_CFG",
+           "run_sampled_k", "SCFG_METHOD", "SCFG_DELAY", "SCFG_NDO_ACTUAL",
+           "SCFG_DELAY_AT", "N_SCFG", "M_NONE", "M_EXPLICIT", "M_IMPLICIT",
+           "M_CONTINUOUS",
            "ST_OK", "ST_ENVELOPE", "ST_SINGULAR", "ST_DIVERGED"]
 
 
@@ -100,8 +108,28 @@ def measured_to(x, bias, table, ts, t, out):
 #: (:func:`ahvctl.sim.loop.state_layout`, read by ahvctl.sim.batch).
 CFG_NDO, CFG_ACT, CFG_NOISE, CFG_NDO_CMD, CFG_LAG = 0, 1, 2, 3, 4
 CFG_NDO_AT, CFG_ELEVATOR_AT, CFG_LAG_AT = 5, 6, 7
-CFG_FAULTS, CFG_SENSOR_FAULTS = 8, 9
-N_CFG = 10
+CFG_FAULTS, CFG_SENSOR_FAULTS, CFG_HELD = 8, 9, 10
+N_CFG = 11
+
+
+@_jit_inline
+def stage_disturbance_to(D, t, j, out):
+    """The sampled-data simulator's disturbance in step j at t into
+    out[2:8] (ahvctl.sim.sampled): piecewise linear through its samples at
+    the step's start, middle and end, D rows 3j .. 3j + 2 = [d1..d6, T_j,
+    dt]."""
+    r = 3 * j
+    theta = (t - D[r, 6]) / D[r, 7]
+    if theta <= 0.5:
+        s = 2.0 * theta
+        for i in range(6):
+            a = D[r, i]
+            out[2 + i] = a + s * (D[r + 1, i] - a)
+    else:
+        s = 2.0 * theta - 1.0
+        for i in range(6):
+            a = D[r + 1, i]
+            out[2 + i] = a + s * (D[r + 2, i] - a)
 
 
 @_jit_inline
@@ -144,7 +172,10 @@ def loop_signals_to(t, y, T_in, U, cfg, c_lo, c_hi, gains, weights, envelope,
     control law's status."""
     (u_ext, xm, lt, res, u_pl, _, zero6, hint, xc_y, xc_m, xl, tau, xf,
      u_eff, ftab) = wk
-    input_to(T_in, U, t, u_ext, hint)
+    if cfg[CFG_HELD]:       # sampled loop: the disturbance of step hint[0]
+        stage_disturbance_to(U, t, hint[0], u_ext)
+    else:
+        input_to(T_in, U, t, u_ext, hint)
     if cfg[CFG_NOISE]:
         measured_to(y, bias, noise, noise_ts, t, xm)
         x = xm
@@ -163,12 +194,15 @@ def loop_signals_to(t, y, T_in, U, cfg, c_lo, c_hi, gains, weights, envelope,
         x = xf
         xc = xc_m
     x_calls_to(x, xc)
-    if cfg[CFG_NDO]:
-        w, wo = y, cfg[CFG_NDO_AT]
+    if cfg[CFG_HELD]:       # res holds the held commands: no law here
+        st = 0
     else:
-        w, wo = zero6, 0
-    st = control_law_to(x, u_ext, w, wo, gains, weights, c_lo, c_hi,
-                        envelope, rtol, xc, lt, res)
+        if cfg[CFG_NDO]:
+            w, wo = y, cfg[CFG_NDO_AT]
+        else:
+            w, wo = zero6, 0
+        st = control_law_to(x, u_ext, w, wo, gains, weights, c_lo, c_hi,
+                            envelope, rtol, xc, lt, res)
     if cfg[CFG_ACT]:
         e = cfg[CFG_ELEVATOR_AT]
         u_pl[0] = min(max(y[e], -act[2]), act[2])
@@ -641,4 +675,247 @@ def _run_loop_impl(T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
             _copy_k(fail_y, Y[i])
             return st
         _store_outputs_k(Uo, i, u_pl, res, u_eff)
+    return ST_OK
+
+
+# --- the sampled-data loop -------------------------------------------------
+#: Entries of the sampled driver's ``scfg`` (int64): the observer (M_*),
+#: one sample of computation delay, whether the NDO reads the actuators'
+#: output (else the held commands), the offset of the delay states in the
+#: discrete state.
+SCFG_METHOD, SCFG_DELAY, SCFG_NDO_ACTUAL, SCFG_DELAY_AT = 0, 1, 2, 3
+N_SCFG = 4
+#: Observers of the sampled loop: none (the baseline), the discrete NDOs
+#: (ahvctl.blocks.discrete), the continuous NDO in the continuous part.
+M_NONE, M_EXPLICIT, M_IMPLICIT, M_CONTINUOUS = 0, 1, 2, 3
+
+
+@_jit_inline
+def _measured_of(cfg, y, wk):
+    """The reading loop_signals_to formed last (what the controller and
+    the observer read): after the sensor faults, the lag, the noise, or
+    the state itself."""
+    if cfg[CFG_SENSOR_FAULTS]:
+        return wk[12]
+    if cfg[CFG_LAG]:
+        return wk[10]
+    if cfg[CFG_NOISE]:
+        return wk[1]
+    return y
+
+
+@_jit_inline
+def _known_part_to(x, u, c_lo, c_hi, xc, zero6, F):
+    """ahvctl.blocks.discrete.known_part into F[0:7] (the nominal model's
+    right side, d = 0; rows XBAR_INDEX are the known part)."""
+    c = c_lo if x[5] < THRUST_SWITCH else c_hi
+    rhs_to(x, u, zero6, c, xc, F)
+
+
+@_jit_noref
+def _discrete_output_k(scfg, xd, xs, y, ndo_at, Ts, k0, k1, k2, c_lo, c_hi,
+                       xc_s, zero6, F, zs, out):
+    """The discrete observer's output at a sample into out (18: w_hat,
+    xbar_hat, w_dot_hat) and, for the implicit one, its state after the
+    sample into zs (ahvctl.blocks.discrete: the blocks' output
+    functions)."""
+    method = scfg[SCFG_METHOD]
+    if method == M_EXPLICIT:
+        for i in range(18):
+            out[i] = xd[i]
+    elif method == M_IMPLICIT:
+        for i in range(18):
+            zs[i] = xd[i]
+        if xd[26] != 0.0:       # a sample was processed: step to this one
+            _known_part_to(xs, xd[24:26], c_lo, c_hi, xc_s, zero6, F)
+            for i in range(6):
+                j = XBAR_INDEX[i]
+                zs[i], zs[6 + i], zs[12 + i] = implicit_ndo_step(
+                    xd[i], xd[6 + i], xd[12 + i], 0.5 * (xd[18 + i] + F[j]),
+                    xs[j], Ts, k0[i], k1[i] * sqrt(k0[i]), k2[i])
+        for i in range(6):
+            out[6 + i] = zs[i]
+            out[i] = zs[6 + i] + 0.5 * Ts * zs[12 + i]
+            out[12 + i] = zs[12 + i]
+    elif method == M_CONTINUOUS:
+        for i in range(18):
+            out[i] = y[ndo_at + i]
+    else:
+        for i in range(18):
+            out[i] = 0.0
+
+
+@_jit
+def run_sampled_k(T, per, yr, D, y0, xd0, held0, cfg, scfg, c_plant_lo,
+                  c_plant_hi, c_lo, c_hi, k0, k1, k2, gains, weights,
+                  envelope, rtol, act, noise, noise_ts, bias, lag, faults,
+                  stops, sstops, dt, Ts, jumps, beta_index, margin, Y, Xd, Uo,
+                  Wo, progress, fail_y):
+    """The sampled-data loop as ahvctl.sim.sampled.simulate_sampled runs it.
+
+    At each sample (every ``per`` steps of the grid ``T``) the continuous
+    part's signals are sampled, the discrete observer (``scfg``) and the
+    law of eq. (18) give the commands, held (ZOH) over the sample, and the
+    discrete states advance; the continuous part (plant, actuators, faults,
+    sensors, sensor lag, the continuous NDO) is integrated with the RK4
+    steps of ahvctl.tools.solvers.RK4 (``_rk4_step_k``: switches, stops),
+    its disturbance from the stage table ``D`` (stage_disturbance_to).
+    ``sstops``: the resets at samples (rows: grid index, fault row),
+    applied after the sample's hold; ``stops`` the others (time, fault
+    row).  Fills, per grid point, ``Y`` (continuous state), ``Xd``
+    (discrete state, as held), ``Uo`` (delta_e, beta_c, the held
+    commands, delta_e_eff, beta_c_eff), ``Wo`` (the observer's 18 outputs,
+    as held); ``progress``, ``fail_y`` as run_loop_k.  Returns a status
+    (ST_*).
+
+    This function allocates the work arrays; ``_run_sampled_impl``
+    (compiled without reference counting) runs the loop.
+    """
+    n_sw = (1 if beta_index >= 0 else 0) + jumps.shape[0]
+    nx = y0.shape[0]
+    nd = xd0.shape[0]
+    u_ext = np.zeros(8)
+    wk = (u_ext, np.empty(7), np.empty(N_LIE), np.zeros(4), np.empty(2),
+          np.empty(7), np.zeros(6), np.zeros(1, dtype=np.int64),
+          np.empty(N_XC), np.empty(N_XC), np.empty(7), lag, np.empty(7),
+          np.empty(2), faults)
+    rk = np.zeros((8, nx))
+    rk[0] = y0
+    pend = (np.empty(64), np.zeros(64, dtype=np.bool_),
+            np.zeros(64, dtype=np.bool_))
+    sd = np.zeros((2, max(nd, 27)))
+    for i in range(nd):
+        sd[0, i] = xd0[i]
+    sw = (np.empty(7), np.empty(N_XC), np.empty(7), np.empty(18),
+          np.empty(18), np.empty(4), np.empty(N_LIE), np.empty(2),
+          np.empty(18), np.empty(2))
+    return _run_sampled_impl(
+        T, per, yr, D, held0, cfg, scfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
+        k0, k1, k2, gains, weights, envelope, rtol, act, noise, noise_ts,
+        bias, stops, sstops, dt, Ts, jumps, beta_index, margin, Y, Xd, Uo,
+        Wo, progress, fail_y, wk, u_ext[2:], rk, pend,
+        np.full(max(n_sw, 1), -10**9), np.zeros(1, dtype=np.bool_),
+        np.zeros(5, dtype=np.int64), sd, sw, nd)
+
+
+@_jit_noref
+def _run_sampled_impl(T, per, yr, D, held0, cfg, scfg, c_plant_lo,
+                      c_plant_hi, c_lo, c_hi, k0, k1, k2, gains, weights,
+                      envelope, rtol, act, noise, noise_ts, bias, stops,
+                      sstops, dt, Ts, jumps, beta_index, margin, Y, Xd, Uo,
+                      Wo, progress, fail_y, wk, dist, rk, pend, last_split,
+                      have_out, ist, sd, sw, nd):
+    """run_sampled_k's loop, in the work arrays it allocated: ``sd`` rows
+    the discrete state and its next value; ``sw`` the sample's work arrays
+    (sampled reading, its x_calls, F, the observer's state after the
+    sample and outputs, the law's result, Lie terms, the law's commands,
+    the observer's rate, its input)."""
+    m = T.shape[0]
+    t0 = 0.0
+    t_bound = T[m - 1]
+    merge_tol = 1e-9 * dt + 16.0 * 2.220446049250313e-16 * max(abs(t0),
+                                                               abs(t_bound))
+    eps = 1e-9 * dt
+    nx = rk.shape[1]
+    y, y_new = rk[0], rk[6]
+    res, u_pl, u_eff, hint, zero6 = wk[3], wk[4], wk[13], wk[7], wk[6]
+    xd, xd_next = sd[0], sd[1]
+    xs, xc_s, F, zs, out, law, lt, u_law, fw, u_ndo = sw
+    res[0] = held0[0]
+    res[1] = held0[1]
+    ndo_at = cfg[CFG_NDO_AT]
+    delay_at = scfg[SCFG_DELAY_AT]
+    ist[0], ist[1], ist[2], ist[3], ist[4] = 0, 0, 0, -1, 0
+    n_s = 0
+    t = t0
+    for j in range(m):
+        tj = T[j]
+        hint[0] = j if j < m - 1 else m - 2
+        if j % per == 0:
+            # the continuous part's signals with the hold so far
+            loop_signals_call(tj, y, T, D, cfg, c_lo, c_hi, gains, weights,
+                              envelope, rtol, act, noise, noise_ts, bias, wk)
+            x = _measured_of(cfg, y, wk)
+            for i in range(7):
+                xs[i] = x[i]
+            x_calls_to(xs, xc_s)
+            _discrete_output_k(scfg, xd, xs, y, ndo_at, Ts, k0, k1, k2, c_lo,
+                               c_hi, xc_s, zero6, F, zs, out)
+            st = control_law_to(xs, yr[j], out, 0, gains, weights, c_lo,
+                                c_hi, envelope, rtol, xc_s, lt, law)
+            if st != 0:
+                progress[1] = tj
+                _copy_k(fail_y, y)
+                return st
+            u_law[0] = law[0]
+            u_law[1] = law[1]
+            if scfg[SCFG_DELAY]:
+                res[0] = xd[delay_at]
+                res[1] = xd[delay_at + 1]
+            else:
+                res[0] = u_law[0]
+                res[1] = u_law[1]
+            if scfg[SCFG_NDO_ACTUAL]:   # what the actuators give now
+                loop_signals_call(tj, y, T, D, cfg, c_lo, c_hi, gains,
+                                  weights, envelope, rtol, act, noise,
+                                  noise_ts, bias, wk)
+                u_ndo[0] = u_pl[0]
+                u_ndo[1] = u_pl[1]
+            else:
+                u_ndo[0] = res[0]
+                u_ndo[1] = res[1]
+            for i in range(nd):
+                xd_next[i] = xd[i]
+            method = scfg[SCFG_METHOD]
+            if method == M_EXPLICIT:
+                ndo_rhs_to(xd, 0, xs, u_ndo, k0, k1, k2, c_lo, c_hi, xc_s,
+                           zero6, F, fw, 0)
+                for i in range(18):
+                    xd_next[i] = xd[i] + Ts * fw[i]
+            elif method == M_IMPLICIT:
+                for i in range(18):
+                    xd_next[i] = zs[i]
+                _known_part_to(xs, u_ndo, c_lo, c_hi, xc_s, zero6, F)
+                for i in range(6):
+                    xd_next[18 + i] = F[XBAR_INDEX[i]]
+                xd_next[24] = u_ndo[0]
+                xd_next[25] = u_ndo[1]
+                xd_next[26] = 1.0
+            if scfg[SCFG_DELAY]:
+                xd_next[delay_at] = u_law[0]
+                xd_next[delay_at + 1] = u_law[1]
+            # resets at this sample, after its hold
+            while n_s < sstops.shape[0] and sstops[n_s, 0] == j:
+                st = _reset_k(tj, y, n_s, sstops, T, D, cfg, c_lo, c_hi,
+                              gains, weights, envelope, rtol, act, noise,
+                              noise_ts, bias, wk)
+                n_s += 1
+        # the outputs at the grid point (the hold as it is now)
+        loop_signals_call(tj, y, T, D, cfg, c_lo, c_hi, gains, weights,
+                          envelope, rtol, act, noise, noise_ts, bias, wk)
+        _store_outputs_k(Uo, j, u_pl, res, u_eff)
+        for i in range(18):
+            Wo[j, i] = out[i]
+        for i in range(nx):
+            Y[j, i] = y[i]
+        for i in range(nd):
+            Xd[j, i] = xd[i]
+        progress[0] = j + 1
+        if j == m - 1:
+            break
+        hint[0] = j
+        while t < T[j + 1] - 0.5 * eps:
+            st, t_new = _rk4_step_k(
+                t, t0, t_bound, merge_tol, dt, T, D, T, cfg, c_plant_lo,
+                c_plant_hi, c_lo, c_hi, k0, k1, k2, gains, weights, envelope,
+                rtol, act, noise, noise_ts, bias, stops, jumps, beta_index,
+                margin, Uo, progress, fail_y, wk, dist, rk, pend, last_split,
+                have_out, ist, False)
+            if st != 0:
+                return st
+            t = t_new
+            _copy_k(y, y_new)
+        if (j + 1) % per == 0:
+            for i in range(nd):
+                xd[i] = xd_next[i]
     return ST_OK
