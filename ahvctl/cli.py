@@ -18,9 +18,10 @@
                  [--controllers LIST] [--t-final S] [--jobs J]
                  [--scheduler ADDRESS] [--resume | --plots-only] --out DIR
 
-``reproduce``, ``simulate`` and ``sweep`` also take ``--actuators``,
-``--noise-seed`` and the sampled-data options ``--sample-time TS
-[--observer {implicit,explicit,continuous}] [--computation-delay]``.
+``reproduce``, ``simulate``, ``sweep`` and ``montecarlo`` also take
+``--actuators``, ``--noise-seed``, ``--sensor-lag``, ``--fault`` and the
+sampled-data options ``--sample-time TS [--observer
+{implicit,explicit,continuous}] [--computation-delay]``.
 
 Bad arguments exit with status 2 and a one-line message on stderr (from
 argparse); a command that fails (no trim, a diverging run, an unwritable
@@ -264,9 +265,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--engine", choices=["batch", "interconnect"],
                    default=None,
                    help="compiled batch engine (default) or one "
-                        "ct.input_output_response per run; identical rows "
-                        "(the sampled-data loop runs on 'interconnect', its "
-                        "default with --sample-time)")
+                        "simulate() per run; identical rows (also for the "
+                        "sampled-data loop)")
     p.add_argument("--resume", action="store_true",
                    help="continue the sweep in --out (same options)")
     p.add_argument("--plots-only", action="store_true",
@@ -331,6 +331,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true",
                    help="continue the study in --out (same options)")
     _add_loop_options(p)
+    _add_sampling_options(p)
     p.add_argument("--out", required=True, metavar="DIR")
 
     p = sub.add_parser("faults", help="a fault-tolerance map: every fault "
@@ -587,6 +588,9 @@ def _cmd_ablation(args) -> int:
 def _cmd_montecarlo(args) -> int:
     from .studies.montecarlo import run_montecarlo
 
+    from .sim.prepare import time_grid
+    time_grid(args.t_final, args.dt)
+    sampling = _sampling_options(args, args.t_final)    # before any file
     t0 = time.perf_counter()
     n = args.samples * len(args.controllers)
     print(f"ahvctl montecarlo: {args.samples} {args.distribution} samples "
@@ -597,7 +601,8 @@ def _cmd_montecarlo(args) -> int:
                    bound=args.bound, seed=args.seed, scenario=args.scenario,
                    controllers=args.controllers, t_final=args.t_final,
                    dt=args.dt, jobs=args.jobs, scheduler=args.scheduler,
-                   resume=args.resume, **_loop_options(args))
+                   resume=args.resume, sampling=sampling or None,
+                   **_loop_options(args))
     summary = json.loads((Path(args.out) / "summary.json").read_text())
     print(f"{'controller':10s} {'runs':>6s} {'failed':>6s} {'P(fail)':>8s} "
           f"{'95 % interval':>17s} {'median |e_h|':>12s} {'99 % |e_h|':>11s}")
@@ -665,7 +670,7 @@ def _cmd_sweep(args) -> int:
             out, deltas, args.controllers, scenario=args.scenario,
             t_final=args.t_final, dt=args.dt, jobs=args.jobs,
             scheduler=args.scheduler, progress=text_progress(),
-            engine=args.engine or ("interconnect" if sampling else "batch"),
+            engine=args.engine or "batch",
             resume=args.resume, config=config, sampling=sampling or None,
             **loop)
         wall = time.perf_counter() - t0

@@ -22,8 +22,9 @@ builder renames a copy's outputs to ``delta_e_cmd, beta_c_cmd`` (with
 actuators), its state inputs to ``V_meas ...`` (with sensors, a sensor
 lag or sensor faults) and the plant's inputs to ``delta_e_eff,
 beta_c_eff`` (with surface or engine faults: the fault block sits between
-them and ``delta_e, beta_c``, which the NDO reads).  The baseline loop (``controller='baseline'``) has no
-observer: the controller has no ``w_hat`` inputs.
+them and ``delta_e, beta_c``, which the NDO reads).  The baseline loop
+(``controller='baseline'``) has no observer: the controller has no
+``w_hat`` inputs.
 
 Parameters of the blocks have distinct names (plant ``D_*``, observer
 ``ndo_*``, controller ``c1k, c2k``): python-control merges them into one

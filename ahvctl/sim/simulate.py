@@ -110,9 +110,9 @@ def simulate(controller="ndobc", *, spec: LoopSpec | None = None,
         :class:`ahvctl.Fault`: the loop then also outputs
         ``delta_e_eff, beta_c_eff``, what the plant receives),
         ``observer_input`` ({'actual', 'command'}), ``gains``,
-        ``ndo_lambda``, ``ndo_L``, ``observer`` -- blocks off by default; an elevator actuator starts at the
-        nominal trim's delta_e, at rest, a sensor lag at the plant's
-        initial state.
+        ``ndo_lambda``, ``ndo_L``, ``observer`` -- blocks off by default;
+        an elevator actuator starts at the nominal trim's delta_e, at
+        rest, a sensor lag at the plant's initial state.
 
         ``sample_time`` (float): run the sampled-data loop instead
         (:mod:`ahvctl.sim.sampled`): the controller and observer are

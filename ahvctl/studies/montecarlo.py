@@ -130,7 +130,7 @@ def _task(task):
 
 def _config(samples, distribution, bound, seed, scenario, controllers,
             t_final, dt, actuators, sensors, sensor_lag=None,
-            faults=()) -> dict:
+            faults=(), sampling=None) -> dict:
     from dataclasses import asdict
     return {"command": "montecarlo", "samples": int(samples),
             "distribution": distribution, "bound": float(bound),
@@ -145,7 +145,16 @@ def _config(samples, distribution, bound, seed, scenario, controllers,
                                        sensor_lag.tau_vector[
                                            sensor_lag.tau_vector > 0]))}
                if sensor_lag is not None else {}),
-            **({"faults": [f.label() for f in faults]} if faults else {})}
+            **({"faults": [f.label() for f in faults]} if faults else {}),
+            **({"sampling": sampling} if sampling else {})}
+
+
+def _sampling_of(spec) -> dict | None:
+    """The sampled-data options of a study's loop (None: continuous)."""
+    if not spec.sampled:
+        return None
+    return {"sample_time": spec.sample_time,
+            "observer": spec.observer_method, "delay": spec.delay}
 
 
 @locks_output("montecarlo study")
@@ -156,7 +165,8 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
                    t_final: float = 100.0, dt: float = DEFAULT_DT,
                    jobs: int | None = None, scheduler: str | None = None,
                    resume: bool = False, actuators=None, sensors=None,
-                   sensor_lag=None, faults=None, spec=None,
+                   sensor_lag=None, faults=None,
+                   sampling: dict | None = None, spec=None,
                    progress: bool = True) -> list[dict]:
     """Run (or continue) a Monte Carlo study into ``out_dir``.
 
@@ -165,8 +175,9 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
     figures.  Returns the rows.  The loop of every run: ``spec``
     (:class:`~ahvctl.sim.spec.LoopSpec`, its controller replaced by each of
     ``controllers``) or the settings ``actuators``, ``sensors``,
-    ``sensor_lag``, ``faults``; it runs on the batch engine, which refuses what it
-    cannot run by name.
+    ``sensor_lag``, ``faults`` and ``sampling`` (``sample_time=``,
+    ``observer=``, ``delay=``: the sampled-data loop); it runs on the batch
+    engine, which refuses what it cannot run by name.
 
     Raises
     ------
@@ -184,7 +195,8 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
     from ..sim.spec import CONTROLLERS
 
     base = study_spec(spec, actuators=actuators, sensors=sensors,
-                      sensor_lag=sensor_lag, faults=faults)
+                      sensor_lag=sensor_lag, faults=faults,
+                      sampling=sampling)
     base.refuse("batch engine", SUPPORTED_PARTS)
     # the figures' modules now, not in the stop window at the end: a signal
     # during a compiled module's import is an ImportError, not a stop
@@ -203,7 +215,8 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
     rowfile = RowFile(out / "montecarlo.csv", CSV_FIELDS,
                       _config(samples, distribution, bound, seed, scenario,
                               controllers, t_final, dt, base.actuators,
-                              base.sensors, base.sensor_lag, base.faults),
+                              base.sensors, base.sensor_lag, base.faults,
+                              _sampling_of(base)),
                       resume=resume,
                       **row_checks(CSV_FIELDS, P, controllers))
     done = rowfile.done(lambda r: (int(r["sample"]), r["controller"]))

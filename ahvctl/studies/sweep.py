@@ -43,7 +43,6 @@ from ..errors import (
     InputError,
     SimulationError,
     SingularDecouplingError,
-    UnsupportedBlockError,
     check_choice,
 )
 from ..sim.metrics import METRIC_FIELDS
@@ -217,8 +216,7 @@ def run_sweep(deltas: np.ndarray, controllers: Sequence[str] = (
         :func:`ahvctl.simulate` per run.  The rows are identical.
     sampling : dict, optional
         ``sample_time=`` (and ``observer=``, ``delay=``) of
-        :func:`ahvctl.simulate`: the sampled-data loop, which only the
-        ``'interconnect'`` engine runs.
+        :func:`ahvctl.simulate`: the sampled-data loop (on either engine).
     sensor_lag : SensorLag, optional
         A first-order lag of the measurements in every run.
     faults : sequence of Fault, optional
@@ -309,11 +307,6 @@ def _check_engine(engine: str, spec) -> None:
 
     check_choice("engine", engine, ENGINES)
     if engine == "batch":
-        if spec.sampled:
-            raise UnsupportedBlockError(
-                "the batch engine runs the continuous loop only; the "
-                "sampled-data loop (sample_time) needs engine 'interconnect' "
-                "(--engine interconnect)")
         spec.refuse("batch engine (use engine 'interconnect')",
                     SUPPORTED_PARTS)
 
