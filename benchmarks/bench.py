@@ -290,8 +290,41 @@ def batch_numbers(runs, repeat):
         same = np.array_equal(np.asarray(resp.states).T, b.loop_states[0])
         print(f"{scenario + ' / ' + controller:24s} {wall:9.3f} {bwall:9.3f} "
               f"{wall / bwall:6.1f}  {'bit-identical' if same else 'DIFFERS'}")
+    sampled_numbers(repeat)
     montecarlo_rate()
     sweep_numbers()
+
+
+def sampled_numbers(repeat, n=10):
+    """The sampled-data loop on the batch engine against the continuous
+    loop on it (150 s case II runs of NDOBC, n perturbed samples a call,
+    one core): per-run times and their ratio."""
+    import warnings
+
+    from ahvctl import ActuatorLimits, LoopSpec, SensorNoise
+    from ahvctl.sim.batch import simulate_batch
+
+    P = np.random.default_rng(0).uniform(-0.25, 0.25, (n, 7))
+    specs = {"continuous": LoopSpec(),
+             "sampled, Ts 0.01 s, implicit": LoopSpec(sample_time=0.01),
+             "sampled, explicit": LoopSpec(sample_time=0.01,
+                                           observer="explicit"),
+             "sampled, hardware+noise+delay": LoopSpec(
+                 sample_time=0.01, actuators=ActuatorLimits(),
+                 sensors=SensorNoise(), delay=True)}
+    base = None
+    print(f"
+{'batch engine, 150 s':32s} {'per run [ms]':>12s} "
+          f"{'/ continuous':>12s}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for name, spec in specs.items():
+            simulate_batch("case2", spec, P[:1], t_final=0.02)     # set-up
+            wall, _ = median_time(lambda spec=spec: simulate_batch(
+                "case2", spec, P), max(repeat, 5))
+            per = wall / n
+            base = per if base is None else base
+            print(f"{name:32s} {per * 1e3:12.2f} {per / base:12.2f}")
 
 
 def montecarlo_rate(n=40):

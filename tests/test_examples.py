@@ -16,7 +16,9 @@ SHORT = {"fig1_loop.py": ["--t-final", "10"],
          "case2_investigation.py": ["--only", "1"],
          "nonlinear_margins.py": ["--iters", "1", "--only", "1"],
          "digital_implementation.py": ["--t-final", "4", "--only", "1",
-                                       "--out", "."]}
+                                       "--out", "."],
+         "digital_montecarlo.py": ["--out", "dig", "--samples", "4",
+                                   "--t-final", "2", "--jobs", "1"]}
 
 
 #: Examples of more than ~5 s (marked slow: left out of the default run).
@@ -43,6 +45,12 @@ def test_example_runs(script, tmp_path):
         assert (tmp_path / "implementation_case2.png").exists()
         # 4 loops x 2 controllers, and NDOBC fed commands in 3 of them
         assert res.stdout.count("| case2 |") == 11
+    if script == "digital_montecarlo.py":
+        # 4 sample times x (NDOBC with 2 observers + the baseline)
+        assert res.stdout.count("| ndobc | 4 |") == 8
+        assert res.stdout.count("| baseline | 4 |") == 4
+        assert (tmp_path / "dig" / "Ts0.05_implicit" / "montecarlo.csv"
+                ).exists()
     if script == "digital_implementation.py":
         assert (tmp_path / "digital_chattering.png").exists()
         assert "| 0.001 | explicit |" in res.stdout
