@@ -204,3 +204,16 @@ def test_no_cache_runs_in_memory(cm, tmp_path, monkeypatch, how):
     c = model.constants_vector().tolist()
     assert module.rhs(x, [0.0, 0.2], [0.0] * 6, c) == \
         cm.rhs(x, [0.0, 0.2], [0.0] * 6, c)
+
+
+def test_a_name_defined_twice_in_the_kernel_sources_is_refused():
+    """Two kernel sources defining one function would bind every caller in
+    the generated module to the last definition (a silent wrong kernel):
+    the generator refuses it by name; today's sources define each once."""
+    from ahvctl.model.generate import check_unique_names, generate_source
+
+    check_unique_names(generate_source())
+    twice = "def f(x):\n    return x\n\n\ndef g(x):\n    return x\n\n\n" \
+            "def f(x):\n    return -x\n"
+    with pytest.raises(ValueError, match="define f more than once"):
+        check_unique_names(twice)

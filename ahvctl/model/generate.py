@@ -27,7 +27,7 @@ from . import equations as model
 from .equations import ENVELOPE_STATES
 from .sources import KERNEL_SOURCES, KERNELS_MARKER, PACKAGE
 
-__all__ = ["lie_terms", "generate_source"]
+__all__ = ["lie_terms", "generate_source", "check_unique_names"]
 
 
 def lie_terms() -> tuple[dict[str, sp.Matrix], tuple[int, ...]]:
@@ -270,4 +270,37 @@ def generate_source() -> str:
     for name in KERNEL_SOURCES:
         text = (PACKAGE / name).read_text()
         kernels.append(text[text.index(KERNELS_MARKER):])
-    return _HEADER + "\n\n".join(parts) + "\n\n" + "\n\n".join(kernels)
+    source = _HEADER + "\n\n".join(parts) + "\n\n" + "\n\n".join(kernels)
+    check_unique_names(source)
+    return source
+
+
+def check_unique_names(source: str) -> None:
+    """Refuse a generated module in which a top-level name is defined twice
+    (two kernel sources defining one function: numba would bind every
+    caller to the last definition).
+
+    Raises
+    ------
+    ValueError
+        Naming the names defined more than once.
+    """
+    import ast
+
+    seen, twice = set(), []
+    for node in ast.parse(source).body:
+        if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+            names = [node.name]
+        elif isinstance(node, ast.Assign):
+            names = [n.id for t in node.targets for n in ast.walk(t)
+                     if isinstance(n, ast.Name)]
+        else:
+            continue
+        for n in names:
+            if n in seen and not n.startswith("_jit"):
+                twice.append(n)
+            seen.add(n)
+    if twice:
+        raise ValueError(f"the kernel sources {', '.join(KERNEL_SOURCES)} "
+                         f"define {', '.join(sorted(set(twice)))} more than "
+                         "once; rename one")

@@ -156,6 +156,16 @@ def lag_rhs_to(y, lo, raw, tau, dy):
             k += 1
 
 
+@_jit_noref
+def _law_k(x, yr, w, wo, gains, weights, c_lo, c_hi, envelope, rtol, xc, lt,
+           res):
+    """control_law_to as a call: one compiled copy of the law and its Lie
+    terms for every evaluation of the fused loops (the RK4 stages, the
+    output rows, the samples of the sampled loop)."""
+    return control_law_to(x, yr, w, wo, gains, weights, c_lo, c_hi,
+                          envelope, rtol, xc, lt, res)
+
+
 @_jit_inline
 def loop_signals_to(t, y, T_in, U, cfg, c_lo, c_hi, gains, weights, envelope,
                     rtol, act, noise, noise_ts, bias, wk):
@@ -201,8 +211,8 @@ def loop_signals_to(t, y, T_in, U, cfg, c_lo, c_hi, gains, weights, envelope,
             w, wo = y, cfg[CFG_NDO_AT]
         else:
             w, wo = zero6, 0
-        st = control_law_to(x, u_ext, w, wo, gains, weights, c_lo, c_hi,
-                            envelope, rtol, xc, lt, res)
+        st = _law_k(x, u_ext, w, wo, gains, weights, c_lo, c_hi, envelope,
+                    rtol, xc, lt, res)
     if cfg[CFG_ACT]:
         e = cfg[CFG_ELEVATOR_AT]
         u_pl[0] = min(max(y[e], -act[2]), act[2])
@@ -713,6 +723,20 @@ def _known_part_to(x, u, c_lo, c_hi, xc, zero6, F):
 
 
 @_jit_noref
+def _sampled_ndo_rhs_k(s, x, ue, k0, k1, k2, c_lo, c_hi, xc, zero6, F,
+                       out):
+    """ndo_rhs_to of a state at offset 0 as a call (the explicit NDO's
+    update)."""
+    ndo_rhs_to(s, 0, x, ue, k0, k1, k2, c_lo, c_hi, xc, zero6, F, out, 0)
+
+
+@_jit_noref
+def _known_part_call(x, u, c_lo, c_hi, xc, zero6, F):
+    """_known_part_to as a call."""
+    _known_part_to(x, u, c_lo, c_hi, xc, zero6, F)
+
+
+@_jit_noref
 def _discrete_output_k(scfg, xd, xs, y, ndo_at, Ts, k0, k1, k2, c_lo, c_hi,
                        xc_s, zero6, F, zs, out):
     """The discrete observer's output at a sample into out (18: w_hat,
@@ -727,7 +751,7 @@ def _discrete_output_k(scfg, xd, xs, y, ndo_at, Ts, k0, k1, k2, c_lo, c_hi,
         for i in range(18):
             zs[i] = xd[i]
         if xd[26] != 0.0:       # a sample was processed: step to this one
-            _known_part_to(xs, xd[24:26], c_lo, c_hi, xc_s, zero6, F)
+            _known_part_call(xs, xd[24:26], c_lo, c_hi, xc_s, zero6, F)
             for i in range(6):
                 j = XBAR_INDEX[i]
                 zs[i], zs[6 + i], zs[12 + i] = implicit_ndo_step(
@@ -841,8 +865,8 @@ def _run_sampled_impl(T, per, yr, D, held0, cfg, scfg, c_plant_lo,
             x_calls_to(xs, xc_s)
             _discrete_output_k(scfg, xd, xs, y, ndo_at, Ts, k0, k1, k2, c_lo,
                                c_hi, xc_s, zero6, F, zs, out)
-            st = control_law_to(xs, yr[j], out, 0, gains, weights, c_lo,
-                                c_hi, envelope, rtol, xc_s, lt, law)
+            st = _law_k(xs, yr[j], out, 0, gains, weights, c_lo, c_hi,
+                        envelope, rtol, xc_s, lt, law)
             if st != 0:
                 progress[1] = tj
                 _copy_k(fail_y, y)
@@ -868,14 +892,14 @@ def _run_sampled_impl(T, per, yr, D, held0, cfg, scfg, c_plant_lo,
                 xd_next[i] = xd[i]
             method = scfg[SCFG_METHOD]
             if method == M_EXPLICIT:
-                ndo_rhs_to(xd, 0, xs, u_ndo, k0, k1, k2, c_lo, c_hi, xc_s,
-                           zero6, F, fw, 0)
+                _sampled_ndo_rhs_k(xd, xs, u_ndo, k0, k1, k2, c_lo, c_hi,
+                                   xc_s, zero6, F, fw)
                 for i in range(18):
                     xd_next[i] = xd[i] + Ts * fw[i]
             elif method == M_IMPLICIT:
                 for i in range(18):
                     xd_next[i] = zs[i]
-                _known_part_to(xs, u_ndo, c_lo, c_hi, xc_s, zero6, F)
+                _known_part_call(xs, u_ndo, c_lo, c_hi, xc_s, zero6, F)
                 for i in range(6):
                     xd_next[18 + i] = F[XBAR_INDEX[i]]
                 xd_next[24] = u_ndo[0]

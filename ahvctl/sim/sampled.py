@@ -315,9 +315,9 @@ def simulate_sampled(controller="ndobc", *, spec: LoopSpec | None = None,
             break
         cur["j"] = j
         while solver.t < T[j + 1] - 0.5 * eps:
-            solver.step()
+            message = solver.step()
             if solver.status == "failed":
-                raise SimulationError(f"{loop.name}: {solver.message}",
+                raise SimulationError(f"{loop.name}: {message}",
                                       t=float(solver.t))
         xc = solver.y
         if (j + 1) % per == 0:
