@@ -313,8 +313,7 @@ def sampled_numbers(repeat, n=10):
                  sample_time=0.01, actuators=ActuatorLimits(),
                  sensors=SensorNoise(), delay=True)}
     base = None
-    print(f"
-{'batch engine, 150 s':32s} {'per run [ms]':>12s} "
+    print(f"\n{'batch engine, 150 s':32s} {'per run [ms]':>12s} "
           f"{'/ continuous':>12s}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

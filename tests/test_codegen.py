@@ -215,5 +215,6 @@ def test_a_name_defined_twice_in_the_kernel_sources_is_refused():
     check_unique_names(generate_source())
     twice = "def f(x):\n    return x\n\n\ndef g(x):\n    return x\n\n\n" \
             "def f(x):\n    return -x\n"
-    with pytest.raises(ValueError, match="define f more than once"):
+    from ahvctl.errors import AhvctlError
+    with pytest.raises(AhvctlError, match="define f more than once"):
         check_unique_names(twice)

@@ -36,6 +36,7 @@ from ahvctl.sim.sampled import (
     simulate_sampled,
 )
 from ahvctl.sim.scenarios import run_scenario
+from ahvctl.sim.spec import LoopSpec
 from ahvctl.sim.simulate import simulate
 from ahvctl.studies.sweep import run_sweep
 
@@ -266,9 +267,10 @@ def test_bad_sampled_options():
         simulate_sampled("pid", t_final=0.1)
     with pytest.raises(ValueError, match="not on the plant's step grid"):
         simulate_sampled("ndobc", t_final=1.0, breakpoints=(0.505,))
-    with pytest.raises(ValueError, match="needs engine 'interconnect'"):
+    block = discrete_observer_system("implicit", 0.01, name="mine")
+    with pytest.raises(ValueError, match="observer block 'mine'"):
         run_sweep(np.zeros((1, 7)), ["ndobc"], t_final=0.1,
-                  sampling={"sample_time": 0.01})
+                  spec=LoopSpec(sample_time=0.01, observer=block))
     assert check_sample_time(0.02, 0.01, 1.0) == 0.02
 
 
@@ -332,10 +334,12 @@ def test_cli_sweep_and_reproduce_sampled(tmp_path):
     rows = (out / "sweep.csv").read_text().splitlines()
     assert len(rows) == 3 and ",ok," in rows[1]
     assert '"sample_time": 0.02' in (out / "sweep.csv.config.json").read_text()
-    # the batch engine refuses the sampled loop
+    # the interconnect engine gives the same rows
     assert main(["sweep", "--samples", "2", "--t-final", "0.2",
-                 "--engine", "batch", "--sample-time", "0.02",
-                 "--out", str(tmp_path / "s2")]) == 1
+                 "--controllers", "ndobc", "--jobs", "1", "--engine",
+                 "interconnect", "--sample-time", "0.02",
+                 "--out", str(tmp_path / "s2")]) == 0
+    assert (tmp_path / "s2" / "sweep.csv").read_text().splitlines() == rows
     rep = tmp_path / "rep"
     assert main(["reproduce", "--t-final", "0.2", "--jobs", "1",
                  "--sample-time", "0.01", "--observer", "explicit",

@@ -209,14 +209,20 @@ def test_engines_refuse_what_they_cannot_run_by_name():
                    outputs=["delta_e", "beta_c"])
     with pytest.raises(UnsupportedBlockError, match="controller block 'mine'"):
         ahvctl.simulate_batch("nominal", LoopSpec(own), np.zeros((1, 7)))
-    with pytest.raises(UnsupportedBlockError, match="sampling"):
-        ahvctl.simulate_batch("nominal", LoopSpec(sample_time=0.01),
+    mine = ahvctl.discrete_observer_system("implicit", 0.01, name="mine")
+    with pytest.raises(UnsupportedBlockError, match="observer block 'mine'"):
+        ahvctl.simulate_batch("nominal", LoopSpec(sample_time=0.01,
+                                                  observer=mine),
                               np.zeros((1, 7)))
     from ahvctl.analysis.margins import loop_margins
+    with pytest.raises(UnsupportedBlockError, match="sampling"):
+        loop_margins("input delta_e", "baseline",
+                     spec=LoopSpec(sample_time=0.01))
     with pytest.raises(UnsupportedBlockError, match="sensors"):
         loop_margins("input delta_e", "baseline",
                      spec=LoopSpec(sensors=ahvctl.SensorNoise()))
     from ahvctl.studies.sweep import run_sweep
-    with pytest.raises(UnsupportedBlockError, match="needs engine"):
+    with pytest.raises(UnsupportedBlockError, match="use engine "
+                       "'interconnect'"):
         run_sweep(np.zeros((1, 7)), ["ndobc"], t_final=0.1,
-                  sampling={"sample_time": 0.01})
+                  spec=LoopSpec(sample_time=0.01, observer=mine))

@@ -257,10 +257,10 @@ def test_refused_commands_leave_nothing(tmp_path):
     assert b"not empty" not in res.stderr
     sw = tmp_path / "sweep"
     res = subprocess.run(CLI + ["sweep", "--samples", "2", "--engine",
-                                "batch", "--sample-time", "0.02", "--out",
+                                "batch", "--sample-time", "0.015", "--out",
                                 str(sw)], env=ENV, capture_output=True,
                          timeout=300)
-    assert res.returncode == 1 and b"interconnect" in res.stderr
+    assert res.returncode == 1 and b"whole multiple" in res.stderr
     assert not sw.exists()
 
 

@@ -282,10 +282,12 @@ def check_unique_names(source: str) -> None:
 
     Raises
     ------
-    ValueError
+    ahvctl.errors.AhvctlError
         Naming the names defined more than once.
     """
     import ast
+
+    from ..errors import AhvctlError
 
     seen, twice = set(), []
     for node in ast.parse(source).body:
@@ -301,6 +303,6 @@ def check_unique_names(source: str) -> None:
                 twice.append(n)
             seen.add(n)
     if twice:
-        raise ValueError(f"the kernel sources {', '.join(KERNEL_SOURCES)} "
+        raise AhvctlError(f"the kernel sources {', '.join(KERNEL_SOURCES)} "
                          f"define {', '.join(sorted(set(twice)))} more than "
                          "once; rename one")
