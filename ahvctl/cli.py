@@ -334,6 +334,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sampling_options(p)
     p.add_argument("--out", required=True, metavar="DIR")
 
+    sub.add_parser("compile", help="generate and compile every kernel now "
+                   "(the first use of each engine otherwise pays it; "
+                   "cached across runs)")
+
     p = sub.add_parser("faults", help="a fault-tolerance map: every fault "
                        "kind over a severity grid, per controller")
     p.add_argument("--scenario", default="nominal",
@@ -378,6 +382,33 @@ def _fault_kind_list(text: str) -> list[str]:
         return check_choices("fault kind", names, tuple(FAULT_KINDS))
     except ChoiceError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _cmd_compile(args) -> int:
+    import warnings
+
+    from .model.codegen import compiled
+    from .sim.batch import simulate_batch
+    from .sim.scenarios import run_scenario
+    from .sim.spec import LoopSpec
+
+    steps = [("generated model code", lambda: compiled()),
+             ("the blocks' kernels (simulate)",
+              lambda: run_scenario("nominal", "ndobc", t_final=0.02)),
+             ("the batch engine's fused loop",
+              lambda: simulate_batch("nominal", "ndobc", np.zeros((1, 7)),
+                                     t_final=0.02)),
+             ("its sampled-data loop",
+              lambda: simulate_batch("nominal", LoopSpec(sample_time=0.01),
+                                     np.zeros((1, 7)), t_final=0.02))]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for what, step in steps:
+            t0 = time.perf_counter()
+            step()
+            print(f"{what}: {time.perf_counter() - t0:.1f} s", flush=True)
+    print(f"cached in {compiled().module.__file__}")
+    return 0
 
 
 def _cmd_faults(args) -> int:
@@ -709,7 +740,7 @@ _COMMANDS = {"trim": _cmd_trim, "linearize": _cmd_linearize,
              "reproduce": _cmd_reproduce, "simulate": _cmd_simulate,
              "sweep": _cmd_sweep, "montecarlo": _cmd_montecarlo,
              "ablation": _cmd_ablation, "margins": _cmd_margins,
-             "faults": _cmd_faults}
+             "faults": _cmd_faults, "compile": _cmd_compile}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -82,3 +82,14 @@ def test_the_module_entry_point(args, status, match):
     assert res.returncode == status
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and match in lines[0], res.stderr
+
+
+def test_compile_compiles_every_engine(capsys):
+    """``ahvctl compile`` loads (or compiles) every kernel and says what
+    each took and where they are cached."""
+    assert main(["compile"]) == 0
+    out = capsys.readouterr().out
+    for what in ("generated model code", "the blocks' kernels",
+                 "the batch engine's fused loop", "its sampled-data loop",
+                 "cached in "):
+        assert what in out, out
