@@ -305,25 +305,26 @@ def sampled_numbers(repeat, n=10):
     from ahvctl.sim.batch import simulate_batch
 
     P = np.random.default_rng(0).uniform(-0.25, 0.25, (n, 7))
-    specs = {"continuous": LoopSpec(),
-             "sampled, Ts 0.01 s, implicit": LoopSpec(sample_time=0.01),
-             "sampled, explicit": LoopSpec(sample_time=0.01,
-                                           observer="explicit"),
-             "sampled, hardware+noise+delay": LoopSpec(
-                 sample_time=0.01, actuators=ActuatorLimits(),
-                 sensors=SensorNoise(), delay=True)}
-    base = None
-    print(f"\n{'batch engine, 150 s':32s} {'per run [ms]':>12s} "
-          f"{'/ continuous':>12s}")
+    hw = dict(actuators=ActuatorLimits(), sensors=SensorNoise())
+    pairs = {"implicit NDO, Ts 0.01 s": (LoopSpec(),
+                                         LoopSpec(sample_time=0.01)),
+             "explicit NDO": (LoopSpec(),
+                              LoopSpec(sample_time=0.01, observer="explicit")),
+             "actuators + noise + delay": (LoopSpec(**hw), LoopSpec(
+                 sample_time=0.01, delay=True, **hw))}
+    print(f"\n{'batch engine, 150 s case II':28s} {'continuous [ms]':>15s} "
+          f"{'sampled [ms]':>12s} {'ratio':>6s}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for name, spec in specs.items():
-            simulate_batch("case2", spec, P[:1], t_final=0.02)     # set-up
-            wall, _ = median_time(lambda spec=spec: simulate_batch(
-                "case2", spec, P), max(repeat, 5))
-            per = wall / n
-            base = per if base is None else base
-            print(f"{name:32s} {per * 1e3:12.2f} {per / base:12.2f}")
+        for name, specs in pairs.items():
+            times = []
+            for spec in specs:
+                simulate_batch("case2", spec, P[:1], t_final=0.02)  # set-up
+                wall, _ = median_time(lambda spec=spec: simulate_batch(
+                    "case2", spec, P), max(repeat, 5))
+                times.append(wall / n)
+            print(f"{name:28s} {times[0] * 1e3:15.2f} {times[1] * 1e3:12.2f} "
+                  f"{times[1] / times[0]:6.2f}")
 
 
 def montecarlo_rate(n=40):
