@@ -86,6 +86,12 @@ LONG_EXAMPLES = {
                     "Digital implementation: the measured comparison"),
         "runtime": "about 6 minutes on 2 cores",
     },
+    "digital_montecarlo": {
+        "figures": [],
+        "results": ("digital.md", "the-measured-comparison",
+                    "Digital implementation: the measured comparison"),
+        "runtime": "about 10 minutes on 2 cores",
+    },
     "nonlinear_margins": {
         "figures": [],
         "results": ("margins.md", "margins-of-the-nonlinear-loop-by-simulation",
@@ -98,7 +104,8 @@ EXAMPLE_TIMEOUT = 300
 # relative degrees, then variations and studies); others follow by name.
 GALLERY_ORDER = ["fig1_loop", "linear_analysis", "relative_degree",
                  "custom_observer", "implementation_effects",
-                 "digital_implementation", "case2_investigation",
+                 "digital_implementation", "digital_montecarlo",
+                 "case2_investigation",
                  "nonlinear_margins"]
 
 
