@@ -123,7 +123,7 @@ def _q(v) -> str:
 def digital_table(summary: dict) -> str:
     """The study's table (markdown): a row per sample time, observer and
     controller: runs, failures, P(fail) with its 95 % interval, the median
-    and 99th percentile of the end |e_V| [ft/s] and |e_h| [ft] of the runs
+    and 99th percentile of the end ``|e_V|`` [ft/s] and ``|e_h|`` [ft] of the runs
     that finished."""
     lines = [f"{summary['samples']} samples of the box |Delta| <= 0.25 a "
              f"cell (uniform, seed {summary['seed']}), {summary['t_final']:g}"
