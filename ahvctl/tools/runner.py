@@ -353,7 +353,8 @@ def run_tasks(work: Callable, tasks: Iterable, on_result: Callable, *,
         Local worker processes (default all cores; 1: in this process).
     scheduler : str, optional
         A Dask distributed scheduler's address (instead of local workers;
-        Dask's nanny restarts a dead worker and reruns its task).
+        Dask's nanny restarts a dead worker and the scheduler reruns its
+        task).
     initializer : callable, optional
         Run once here before local workers are started (e.g. load compiled
         kernels, which forked workers then inherit).
@@ -362,7 +363,10 @@ def run_tasks(work: Callable, tasks: Iterable, on_result: Callable, *,
         memory): its result, recorded as lost.  A local worker's death
         breaks the process pool; the tasks that had started and not
         finished are retried once in a new pool, the queued ones simply
-        rerun.  Without ``on_lost`` a second death raises.
+        rerun.  On Dask, a task is lost when its workers died more often
+        than the scheduler's ``distributed.scheduler.allowed-failures``
+        (default 3; 1: twice, as locally).  Without ``on_lost`` a lost
+        task raises RuntimeError.
 
     Returns
     -------
@@ -389,10 +393,14 @@ def run_tasks(work: Callable, tasks: Iterable, on_result: Callable, *,
     # and leave a future's lock held, which hangs the interpreter's exit
     # (seen: a study that ignored its SIGINT).  Running in this process
     # (jobs=1) or on Dask, the handler raises, to interrupt the run itself.
-    state = {"signum": None, "poll": False}
+    # While a result is handed over (on_result writing a row and its
+    # trace), a signal is only recorded too and raised once it is done: a
+    # stop never splits a result's files, and the count it reports is the
+    # number of results written.
+    state = {"signum": None, "poll": False, "delivering": False}
 
     def stop(signum, frame):
-        if state["poll"]:
+        if state["poll"] or state["delivering"]:
             state["signum"] = signum
         else:
             raise _Stop(signum)
@@ -406,20 +414,16 @@ def run_tasks(work: Callable, tasks: Iterable, on_result: Callable, *,
     count = [0]
 
     def deliver(k, result):
-        on_result(k, result)
-        count[0] += 1
+        state["delivering"] = True
+        try:
+            on_result(k, result)
+            count[0] += 1
+        finally:
+            state["delivering"] = False
+        check()
     try:
         if scheduler:
-            from dask.distributed import Client, as_completed
-            with Client(scheduler) as client:
-                futures = client.map(work, tasks, pure=False)
-                index = {f.key: k for k, f in enumerate(futures)}
-                try:
-                    for fut in as_completed(futures):
-                        deliver(index[fut.key], fut.result())
-                except _Stop:
-                    client.cancel(futures)
-                    raise
+            _run_dask(work, tasks, deliver, scheduler, on_lost)
         else:
             if jobs == 1:
                 for k, task in enumerate(tasks):
@@ -438,6 +442,35 @@ def run_tasks(work: Callable, tasks: Iterable, on_result: Callable, *,
         for s, handler in old.items():
             signal.signal(s, handler)
     return count[0]
+
+
+def _run_dask(work, tasks, deliver, scheduler, on_lost):
+    """On a Dask cluster.  The scheduler reruns the task of a worker that
+    died (its nanny starts a new one); a task whose workers died more
+    often than the scheduler allows (``distributed.scheduler.
+    allowed-failures``, default 3) fails with ``KilledWorker``: it is
+    lost (``on_lost``).  Stopped, the futures are cancelled."""
+    from dask.distributed import Client, KilledWorker, as_completed
+
+    with Client(scheduler) as client:
+        futures = client.map(work, tasks, pure=False)
+        index = {f.key: k for k, f in enumerate(futures)}
+        try:
+            for fut in as_completed(futures):
+                k = index[fut.key]
+                try:
+                    result = fut.result()
+                except KilledWorker as exc:
+                    if on_lost is None:
+                        n = exc.allowed_failures + 1
+                        raise RuntimeError(
+                            f"task {k} lost its worker {n} times (on "
+                            f"{scheduler})") from None
+                    result = on_lost(k)
+                deliver(k, result)
+        except BaseException:
+            client.cancel(futures)
+            raise
 
 
 def _run_pool(work, tasks, deliver, jobs, on_lost, check=lambda: None):
