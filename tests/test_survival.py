@@ -407,21 +407,30 @@ def test_a_bad_jobs_is_refused_by_the_studies(tmp_path):
 
 # -- stopping a study that runs on a Dask cluster -------------------------
 
+class Cluster(str):
+    """A Dask cluster's address; ``nannies``: its workers' nanny
+    processes (each runs its worker as a child and restarts it)."""
+    nannies: list
+
+
 @pytest.fixture(scope="module")
 def dask_cluster(tmp_path_factory):
-    """A scheduler and two one-thread workers on loopback, as processes."""
+    """A scheduler and two one-thread workers on loopback, as processes.
+    The scheduler fails a task once two of its workers died running it
+    (allowed-failures 1: as the local pool does)."""
     import socket
 
     pytest.importorskip("distributed")
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    address = f"tcp://127.0.0.1:{port}"
+    address = Cluster(f"tcp://127.0.0.1:{port}")
     here = tmp_path_factory.mktemp("dask")
     procs = [subprocess.Popen(
         [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host",
          "127.0.0.1", "--port", str(port), "--dashboard-address", ":0"],
-        env=ENV, cwd=here, stdout=subprocess.DEVNULL,
+        env=dict(ENV, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="1"),
+        cwd=here, stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL, start_new_session=True)]
     for _ in range(2):
         procs.append(subprocess.Popen(
@@ -429,16 +438,29 @@ def dask_cluster(tmp_path_factory):
              "--nthreads", "1", "--nworkers", "1", "--no-dashboard"],
             env=ENV, cwd=here, stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL, start_new_session=True))
+    address.nannies = [p.pid for p in procs[1:]]
     try:
-        from distributed import Client
-        with Client(address, timeout=60) as client:
-            client.wait_for_workers(2, timeout=120)
+        wait_for_workers(address)
         yield address
     finally:
         for p in procs:
             if group_left(p.pid):
                 os.killpg(p.pid, signal.SIGKILL)
             p.wait()
+
+
+def wait_for_workers(address, n=2, timeout=120):
+    from distributed import Client
+    with Client(address, timeout=60) as client:
+        client.wait_for_workers(n, timeout=timeout)
+
+
+def scheduler_tasks(address) -> int:
+    """How many tasks the scheduler holds (0: idle, nothing queued)."""
+    from distributed import Client
+    with Client(address, timeout=60) as client:
+        return client.run_on_scheduler(
+            lambda dask_scheduler: len(dask_scheduler.tasks))
 
 
 @pytest.mark.slow
@@ -467,3 +489,133 @@ def test_stopping_a_dask_study(dask_cluster, tmp_path, signum, status):
     assert "TornRowWarning" not in res.stderr.decode()
     rows = rows_of(tmp_path / "montecarlo.csv")
     assert len({(r["sample"], r["controller"]) for r in rows}) == 1000
+
+
+DASK_SWEEP = CLI + ["sweep", "--samples", "300", "--seed", "3", "--t-final",
+                    "100", "--controllers", "ndobc,baseline"]
+
+
+@pytest.fixture(scope="module")
+def sweep_reference(tmp_path_factory):
+    """The sweep of the Dask tests, run uninterrupted on local workers."""
+    out = tmp_path_factory.mktemp("sweep_ref")
+    subprocess.run(DASK_SWEEP + ["--jobs", "2", "--out", str(out)], env=ENV,
+                   check=True, capture_output=True, timeout=900)
+    return out
+
+
+def same_sweep(out, reference):
+    """sweep.csv and every error trace byte-identical to the reference's."""
+    assert (out / "sweep.csv").read_bytes() == \
+        (reference / "sweep.csv").read_bytes()
+    names = sorted(p.name for p in (reference / "traces").iterdir())
+    assert sorted(p.name for p in (out / "traces").iterdir()) == names
+    for name in names:
+        assert (out / "traces" / name).read_bytes() == \
+            (reference / "traces" / name).read_bytes(), name
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130),
+                                            (signal.SIGTERM, 143)])
+def test_stopping_a_dask_sweep(dask_cluster, sweep_reference, tmp_path,
+                               signum, status):
+    """SIGINT / SIGTERM of a sweep on a Dask cluster: exit 130 / 143 within
+    seconds saying how many runs finished, exactly those rows on disk
+    (each ok run with its trace), the cluster's futures cancelled;
+    --resume completes it byte-identical to an uninterrupted sweep."""
+    import re
+
+    cmd = DASK_SWEEP + ["--scheduler", dask_cluster, "--out", str(tmp_path)]
+    proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, start_new_session=True)
+    wait_for_lines(tmp_path / "sweep.csv", 30, proc)
+    t0 = time.time()
+    os.killpg(proc.pid, signum)
+    _, err = proc.communicate(timeout=60)
+    err = err.decode()
+    assert proc.returncode == status, err[-800:]
+    assert time.time() - t0 < 10
+    assert "Traceback" not in err
+    last = err.strip().splitlines()[-1]
+    assert "--resume" in last
+    done = int(re.search(r"after (\d+) of 600 tasks", last).group(1))
+    rows = rows_of(tmp_path / "sweep.csv")
+    assert 30 <= len(rows) == done < 600
+    traces = {p.name for p in (tmp_path / "traces").iterdir()}
+    assert traces == {f"{r['sample']}_{r['controller']}.npy" for r in rows
+                      if r["outcome"] == "ok"}
+    deadline = time.time() + 10      # cancelled: the scheduler empties
+    while scheduler_tasks(dask_cluster) and time.time() < deadline:
+        time.sleep(0.2)
+    assert scheduler_tasks(dask_cluster) == 0
+    res = subprocess.run(cmd + ["--resume"], env=ENV, capture_output=True,
+                         timeout=900)
+    assert res.returncode == 0, res.stderr.decode()[-800:]
+    assert "TornRowWarning" not in res.stderr.decode()
+    same_sweep(tmp_path, sweep_reference)
+
+
+@pytest.mark.slow
+def test_a_killed_dask_worker_costs_no_row(dask_cluster, sweep_reference,
+                                           tmp_path):
+    """kill -9 of one Dask worker process mid-sweep: its nanny starts
+    another, the scheduler reruns its runs; the sweep completes with every
+    row (none worker_lost), byte-identical to an uninterrupted one."""
+    cmd = DASK_SWEEP + ["--scheduler", dask_cluster, "--out", str(tmp_path)]
+    proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        wait_for_lines(tmp_path / "sweep.csv", 30, proc)
+        nanny = dask_cluster.nannies[0]
+        worker = subprocess.run(["pgrep", "-P", str(nanny), "-f",
+                                 "spawn_main"], capture_output=True,
+                                check=True).stdout.split()
+        assert len(worker) == 1
+        os.kill(int(worker[0]), signal.SIGKILL)
+        _, err = proc.communicate(timeout=900)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 0, err.decode()[-800:]
+    rows = rows_of(tmp_path / "sweep.csv")
+    assert len(rows) == 600
+    assert "worker_lost" not in {r["outcome"] for r in rows}
+    same_sweep(tmp_path, sweep_reference)
+    wait_for_workers(dask_cluster, 2, timeout=60)   # restarted by the nanny
+
+
+LOSES_A_WORKER = """
+import os, sys, time
+from ahvctl.tools.runner import run_tasks
+
+def work(k):
+    if k == 1:
+        time.sleep(1)           # the other tasks finish first
+        os._exit(1)             # this task kills its worker, every time
+    return 10 * k
+
+got = {}
+run_tasks(work, range(3), got.__setitem__, scheduler=sys.argv[1],
+          on_lost=lambda k: "lost")
+print(sorted(got.items()), flush=True)
+try:
+    run_tasks(work, [1], got.__setitem__, scheduler=sys.argv[1])
+except RuntimeError as exc:
+    print(exc)
+"""
+
+
+@pytest.mark.slow
+def test_a_task_that_kills_its_dask_workers_is_lost(dask_cluster):
+    """A task whose worker dies each time it runs: lost (on_lost) once the
+    scheduler gives up on it, here after two deaths; the other tasks'
+    results arrive; without on_lost a one-line RuntimeError."""
+    res = subprocess.run([sys.executable, "-c", LOSES_A_WORKER,
+                          dask_cluster], env=ENV, capture_output=True,
+                         timeout=300)
+    assert res.returncode == 0, res.stderr.decode()[-800:]
+    assert res.stdout.decode().splitlines() == [
+        "[(0, 0), (1, 'lost'), (2, 20)]",
+        f"task 0 lost its worker 2 times (on {dask_cluster})"]
+    wait_for_workers(dask_cluster, 2, timeout=60)
