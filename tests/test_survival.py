@@ -264,6 +264,20 @@ def test_refused_commands_leave_nothing(tmp_path):
     assert not sw.exists()
 
 
+def test_a_malformed_scheduler_address_is_refused_by_name():
+    """Before a Dask client is made (one that fails to start holds up the
+    interpreter's exit for a minute)."""
+    pytest.importorskip("distributed")
+    for bad in ("abc", "tcp://x", "tcp://h:99999", "foo://x:1", "tcp://:"):
+        t0 = time.time()
+        with pytest.raises(InputError, match="is not a Dask scheduler "
+                           "address .*; give tcp://HOST:PORT"):
+            run_tasks(abs, [1], lambda k, r: None, scheduler=bad)
+        assert time.time() - t0 < 5
+    with pytest.raises(InputTypeError, match="scheduler must be"):
+        run_tasks(abs, [1], lambda k, r: None, scheduler=8786)
+
+
 # -- Ctrl-C while montecarlo draws its figures ----------------------------
 
 @pytest.mark.slow

@@ -30,7 +30,7 @@ from .files import write_atomic
 __all__ = ["RowFile", "run_tasks", "StudyInterrupted", "ConfigMismatch",
            "config_difference", "check_config", "record_config",
            "worker_count", "end_with_parent", "TornRowWarning",
-           "stop_signals"]
+           "stop_signals", "check_scheduler"]
 
 
 class StudyInterrupted(RuntimeError):
@@ -380,7 +380,9 @@ def run_tasks(work: Callable, tasks: Iterable, on_result: Callable, *,
         killed, scheduled Dask futures cancelled.
     """
     tasks = list(tasks)
-    if not scheduler:
+    if scheduler:
+        check_scheduler(scheduler)
+    else:
         jobs = worker_count(jobs, max(1, len(tasks)))
     if not tasks:
         return 0
@@ -442,6 +444,40 @@ def run_tasks(work: Callable, tasks: Iterable, on_result: Callable, *,
         for s, handler in old.items():
             signal.signal(s, handler)
     return count[0]
+
+
+def check_scheduler(address) -> None:
+    """Refuse a malformed Dask scheduler address (no port, a port out of
+    range, an unknown scheme) by name, before a client is made: a
+    ``dask.distributed.Client`` that fails to start stays behind and holds
+    up the interpreter's exit for a minute.  An address that parses is
+    tried by the client (an unreachable one fails after Dask's connect
+    timeout).
+
+    Raises
+    ------
+    InputTypeError
+        ``address`` is not a string.
+    InputError
+        ``address`` does not parse.
+    """
+    if not isinstance(address, str):
+        raise wrong_type("scheduler", address, "an address such as "
+                         "'tcp://HOST:PORT'")
+    from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.comm.registry import get_backend
+
+    try:
+        scheme, location = parse_address(address)
+        get_backend(scheme)
+        port = (parse_host_port(location)[1] if scheme in ("tcp", "tls")
+                else 1)
+        problem = None if 0 < port < 65536 else f"port {port} out of range"
+    except (ValueError, TypeError) as exc:
+        problem = str(exc)
+    if problem:
+        raise InputError(f"{address!r} is not a Dask scheduler address "
+                         f"({problem}); give tcp://HOST:PORT")
 
 
 def _run_dask(work, tasks, deliver, scheduler, on_lost):
