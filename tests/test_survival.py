@@ -240,6 +240,25 @@ def test_jobs_are_checked_and_capped():
     assert worker_count(None, 1000) == cores
 
 
+def test_killing_a_pool_waits_for_its_manager_thread():
+    """Killed workers: the pool's manager thread has closed its pipes when
+    _kill returns (else the interpreter's exit races it and prints
+    "Exception ignored ... Bad file descriptor" after the study's
+    message)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from ahvctl.tools.runner import _kill
+
+    pool = ProcessPoolExecutor(max_workers=2)
+    futures = [pool.submit(time.sleep, 30) for _ in range(4)]
+    time.sleep(0.5)
+    manager = pool._executor_manager_thread
+    assert manager.is_alive()
+    _kill(pool)
+    assert not manager.is_alive()
+    assert all(f.done() for f in futures)
+
+
 # -- a refused command leaves nothing --------------------------------------
 
 def test_refused_commands_leave_nothing(tmp_path):

@@ -652,11 +652,22 @@ def _ignore_signals():
 
 
 def _kill(pool: ProcessPoolExecutor) -> None:
-    """Cancel what is queued and end the workers now."""
-    procs = list(getattr(pool, "_processes", {}).values())
+    """Cancel what is queued and end the workers now; return once the
+    pool's manager thread has closed its pipes (a process that exits while
+    that thread still runs races concurrent.futures' exit hook, which then
+    writes to a closed pipe: "Exception ignored ... Bad file descriptor"
+    after the study's own one-line message)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)
     pool.shutdown(wait=False, cancel_futures=True)
     for p in procs:
         if p.is_alive():
             p.kill()
     for p in procs:
         p.join(timeout=2)
+    if manager is not None:
+        manager.join(timeout=_MANAGER_JOIN)
+
+
+#: Seconds to wait for a killed pool's manager thread to finish.
+_MANAGER_JOIN = 5.0
