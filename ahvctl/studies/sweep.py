@@ -435,8 +435,11 @@ def _save_trace(folder, row, trace):
     try:
         np.save(tmp, np.vstack(trace))
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError):        # a full disk: name the file
+            from ..tools.files import naming
+            raise naming(exc, path) from None
         raise
 
 

@@ -7,7 +7,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["write_atomic"]
+__all__ = ["write_atomic", "naming"]
 
 
 def write_atomic(path, text: str) -> None:
@@ -29,10 +29,21 @@ def write_atomic(path, text: str) -> None:
         with os.fdopen(fd, "w") as fh:
             fh.write(text)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if isinstance(exc, OSError):
+            raise naming(exc, path) from None
         raise
+
+
+def naming(exc: OSError, path) -> OSError:
+    """``exc`` with ``path`` as its file name if it names none (an
+    ``OSError`` from a write or a flush, e.g. a full disk: ``[Errno 28] No
+    space left on device: '<path>'``)."""
+    if exc.filename is not None or exc.errno is None:
+        return exc
+    return type(exc)(exc.errno, exc.strerror, str(path))
 
 
 def _umask() -> int:

@@ -25,7 +25,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 from ..errors import InputError, wrong_type
-from .files import write_atomic
+from .files import naming, write_atomic
 
 __all__ = ["RowFile", "run_tasks", "StudyInterrupted", "ConfigMismatch",
            "config_difference", "check_config", "record_config",
@@ -198,10 +198,14 @@ class RowFile:
         return {key(r) for r in self.rows}
 
     def append(self, row: dict) -> None:
-        """Write one row and flush it to disk."""
-        self._writer.writerow({k: row.get(k, "") for k in self.fields})
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
+        """Write one row and flush it to disk (an OSError, e.g. a full
+        disk, names the file)."""
+        try:
+            self._writer.writerow({k: row.get(k, "") for k in self.fields})
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+        except OSError as exc:
+            raise naming(exc, self.path) from None
         self.rows.append({k: _text(row.get(k, "")) for k in self.fields})
 
     def close(self) -> None:
@@ -212,7 +216,8 @@ class RowFile:
         """Close, and remove the files this RowFile created if it holds no
         row (a study that failed before its first run finished leaves
         nothing that would block it).  Whether it removed them."""
-        self.close()
+        with contextlib.suppress(OSError):  # what failed is the caller's error
+            self.close()
         if self.rows:
             return False
         for p in self._created:
