@@ -7,7 +7,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["write_atomic", "naming"]
+__all__ = ["write_atomic", "atomic_file", "naming"]
 
 
 def write_atomic(path, text: str) -> None:
@@ -15,6 +15,16 @@ def write_atomic(path, text: str) -> None:
     directory, renamed over ``path`` when complete; the temporary is removed
     on any failure (a full disk, an interrupt), so a reader sees the old
     file or the new one, never a part."""
+    with atomic_file(path) as fh:
+        fh.write(text)
+
+
+@contextlib.contextmanager
+def atomic_file(path, newline: str | None = None):
+    """A text file to write ``path`` with, piece by piece: a temporary in
+    the same directory, renamed over ``path`` when the block ends, removed
+    if it raises (as :func:`write_atomic`; an OSError names ``path``).
+    ``newline`` as :func:`open` takes it (``""`` for csv)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
@@ -26,8 +36,8 @@ def write_atomic(path, text: str) -> None:
         except FileNotFoundError:
             mode = 0o666 & ~_umask()
         os.fchmod(fd, mode)
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "w", newline=newline) as fh:
+            yield fh
         os.replace(tmp, path)
     except BaseException as exc:
         with contextlib.suppress(OSError):
