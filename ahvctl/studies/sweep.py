@@ -423,7 +423,8 @@ def run_sweep_study(out_dir, deltas, controllers=("ndobc", "baseline",
     finally:
         rows.close()
     order = {c: n for n, c in enumerate(controllers)}
-    rows.finish(lambda r: (int(r["sample"]), order[r["controller"]]))
+    rows.finish(lambda r: (int(r["sample"]), order[r["controller"]]),
+                rows=False)
     return load_sweep(out, scenario)
 
 

@@ -15,9 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
-import io
 import json
-import math
 import os
 import signal
 from collections.abc import Callable, Iterable, Sequence
@@ -25,7 +23,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 from ..errors import InputError, wrong_type
-from .files import naming, write_atomic
+from .files import atomic_file, naming, write_atomic
 
 __all__ = ["RowFile", "run_tasks", "StudyInterrupted", "ConfigMismatch",
            "config_difference", "check_config", "record_config",
@@ -58,6 +56,11 @@ class TornRowWarning(UserWarning):
 
 class RowFile:
     """A CSV file of result rows, written one flushed row at a time.
+
+    The rows are not held in memory: a resumed file is checked row by row,
+    :meth:`done` and :meth:`finish` read the file (the final sort holds at
+    most :data:`SORT_CHUNK` rows), so a long study's parent does not grow
+    with its rows.
 
     Parameters
     ----------
@@ -104,7 +107,8 @@ class RowFile:
         self.config_path = self.path.with_name(self.path.name +
                                                ".config.json")
         self.config = json.loads(json.dumps(config))
-        self.rows: list[dict] = []
+        #: Rows in the file (those resumed and those appended).
+        self.count = 0
         has_rows = self.path.exists() and self.path.stat().st_size > 0
         self._created = [p for p in (self.path, self.config_path)
                          if not p.exists()]
@@ -116,63 +120,84 @@ class RowFile:
                         f"({self.config_path.name}); cannot resume it")
             check_config(self.config_path, self.config, self.path.parent)
             if has_rows:
-                self.rows = self._read_complete()
+                self.count = self._read_complete()
         elif has_rows:
             raise ConfigMismatch(
                 f"{self.path} exists and is not empty: give --resume to "
                 "continue that study, or another --out")
         record_config(self.config_path, self.config)
-        self._fh = open(self.path, "a" if self.rows else "w", newline="")
+        self._fh = open(self.path, "a" if self.count else "w", newline="")
         self._writer = csv.DictWriter(self._fh, fieldnames=self.fields)
-        if not self.rows:
+        if not self.count:
             self._writer.writeheader()
             self._fh.flush()
 
-    def _read_complete(self) -> list[dict]:
-        """Rows already written.  A last line cut off mid-write (no
-        newline) is dropped silently, a torn or repeated row with a
-        warning; the file is then rewritten with the good rows only."""
+    def _read_complete(self) -> int:
+        """Check the rows already written; return how many are good.  A
+        last line cut off mid-write (no line end) is dropped silently, a
+        torn or repeated row with a warning; the file is then rewritten
+        with the good rows only.  Read row by row (twice when rewritten),
+        not held."""
+        state = {"changed": False}
+        count = 0
+        for _ in self._scan(state, warn=True):
+            count += 1
+        if state["changed"]:
+            with atomic_file(self.path, newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(self.fields)
+                for row in self._scan({}, warn=False):
+                    w.writerow([row[k] for k in self.fields])
+        return count
+
+    def _scan(self, state: dict, warn: bool):
+        """The good rows of the file, in order (dicts of text);
+        ``state['changed']`` set when a row or a cut last line is
+        dropped."""
         import warnings
 
-        text = self.path.read_text()
-        changed = False
-        if text and not text.endswith("\n"):
-            text = text[:text.rfind("\n") + 1]
-            changed = True
-        reader = csv.reader(io.StringIO(text, newline=""))
-        header = next(reader, None)
-        if header != self.fields:
-            raise ConfigMismatch(
-                f"{self.path} has columns {header}, expected {self.fields}")
-        rows, seen = [], set()
-        line = reader.line_num
-        for values in reader:
-            first, line = line + 1, reader.line_num
-            where = (f"{self.path} line {first}" if first == line
-                     else f"{self.path} lines {first}-{line}")
-            row = dict(zip(self.fields, values))
-            problem = self._torn(values, row)
-            if problem is None and self._key is not None:
-                k = self._key(row)
-                if k in seen:
-                    problem = f"repeats the run {k}"
-                seen.add(k)
-            if problem is not None:
-                warnings.warn(f"{where}: dropped a torn row ({problem}); "
-                              "its run is done again", TornRowWarning,
-                              stacklevel=3)
-                changed = True
-                continue
-            contradiction = self._check and self._check(row)
-            if contradiction:
-                raise ConfigMismatch(
-                    f"{where}: {contradiction}; this row does not belong "
-                    "to the recorded study (use another --out, or remove "
-                    "the row)")
-            rows.append(row)
-        if changed:
-            self._rewrite(rows)
-        return rows
+        with open(self.path, newline="") as fh:
+            reader = csv.reader(_whole_lines(fh, state))
+            header = next(reader, None)
+            if header != self.fields:
+                raise ConfigMismatch(f"{self.path} has columns {header}, "
+                                     f"expected {self.fields}")
+            seen = set()
+            line = reader.line_num
+            for values in reader:
+                first, line = line + 1, reader.line_num
+                where = (f"{self.path} line {first}" if first == line
+                         else f"{self.path} lines {first}-{line}")
+                row = dict(zip(self.fields, values))
+                problem = self._torn(values, row)
+                if problem is None and self._key is not None:
+                    k = self._key(row)
+                    if k in seen:
+                        problem = f"repeats the run {k}"
+                    seen.add(k)
+                if problem is not None:
+                    if warn:
+                        warnings.warn(f"{where}: dropped a torn row "
+                                      f"({problem}); its run is done again",
+                                      TornRowWarning, stacklevel=4)
+                    state["changed"] = True
+                    continue
+                contradiction = self._check and self._check(row)
+                if contradiction:
+                    raise ConfigMismatch(
+                        f"{where}: {contradiction}; this row does not "
+                        "belong to the recorded study (use another --out, "
+                        "or remove the row)")
+                yield row
+
+    def _rows(self):
+        """The rows of the file, in its order (dicts of text), one at a
+        time."""
+        with open(self.path, newline="") as fh:
+            reader = csv.reader(fh)
+            next(reader, None)
+            for values in reader:
+                yield dict(zip(self.fields, values))
 
     def _torn(self, values: list, row: dict) -> str | None:
         """What makes a row torn (None for a whole row)."""
@@ -185,17 +210,12 @@ class RowFile:
                 return f"{name} = {row[name]!r} does not parse"
         return None
 
-    def _rewrite(self, rows: list[dict]) -> None:
-        """Replace the file with these rows (atomically)."""
-        text = io.StringIO(newline="")
-        w = csv.DictWriter(text, fieldnames=self.fields)
-        w.writeheader()
-        w.writerows(rows)
-        write_atomic(self.path, text.getvalue())
-
     def done(self, key: Callable[[dict], tuple]) -> set:
-        """Keys of the rows already written."""
-        return {key(r) for r in self.rows}
+        """Keys of the rows already written (read from the file)."""
+        if not self.count:
+            return set()
+        self._fh.flush()
+        return {key(r) for r in self._rows()}
 
     def append(self, row: dict) -> None:
         """Write one row and flush it to disk (an OSError, e.g. a full
@@ -206,7 +226,7 @@ class RowFile:
             os.fsync(self._fh.fileno())
         except OSError as exc:
             raise naming(exc, self.path) from None
-        self.rows.append({k: _text(row.get(k, "")) for k in self.fields})
+        self.count += 1
 
     def close(self) -> None:
         if not self._fh.closed:
@@ -218,19 +238,96 @@ class RowFile:
         nothing that would block it).  Whether it removed them."""
         with contextlib.suppress(OSError):  # what failed is the caller's error
             self.close()
-        if self.rows:
+        if self.count:
             return False
         for p in self._created:
             p.unlink(missing_ok=True)
         return bool(self._created)
 
-    def finish(self, sort_key: Callable[[dict], tuple]) -> list[dict]:
+    def finish(self, sort_key: Callable[[dict], tuple],
+               rows: bool = True) -> list[dict] | None:
         """Close, and rewrite the file with the rows in a deterministic
-        order (atomically).  Returns the sorted rows (as text)."""
+        order (atomically; stable, as ``sorted``).  At most
+        :data:`SORT_CHUNK` rows are held at a time: a longer file is sorted
+        in runs written beside it (temporaries, removed whatever happens)
+        and merged.  Returns the sorted rows (as text), or None if not
+        ``rows``."""
+        import heapq
+
         self.close()
-        rows = sorted(self.rows, key=sort_key)
-        self._rewrite(rows)                 # no temporary is left
-        return rows
+        runs: list[Path] = []
+        try:
+            chunk = []
+            for n, row in enumerate(self._rows()):
+                chunk.append((sort_key(row), n, row))
+                if len(chunk) == SORT_CHUNK:
+                    runs.append(self._spill(chunk))
+                    chunk = []
+            if runs:
+                if chunk:
+                    runs.append(self._spill(chunk))
+                chunk = []
+                ordered = heapq.merge(*(self._run(p, sort_key)
+                                        for p in runs))
+            else:
+                chunk.sort()
+                ordered = chunk
+            with atomic_file(self.path, newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(self.fields)
+                for _, _, row in ordered:
+                    w.writerow([row[k] for k in self.fields])
+        finally:
+            for p in runs:
+                p.unlink(missing_ok=True)
+        if not rows:
+            return None
+        if not runs:
+            return [row for _, _, row in chunk]
+        return list(self._rows())
+
+    def _spill(self, chunk: list) -> Path:
+        """Write a sorted run of ``(key, n, row)`` beside the file."""
+        import tempfile
+
+        chunk.sort()
+        fd, name = tempfile.mkstemp(dir=self.path.parent,
+                                    prefix=f".{self.path.name}.",
+                                    suffix=".sort.tmp")
+        path = Path(name)
+        try:
+            with os.fdopen(fd, "w", newline="") as fh:
+                w = csv.writer(fh)
+                for _, n, row in chunk:
+                    w.writerow([n, *(row[k] for k in self.fields)])
+        except BaseException as exc:
+            path.unlink(missing_ok=True)
+            if isinstance(exc, OSError):
+                raise naming(exc, self.path) from None
+            raise
+        return path
+
+    def _run(self, path: Path, sort_key):
+        """The ``(key, n, row)`` of a run, in its order."""
+        with open(path, newline="") as fh:
+            for n, *values in csv.reader(fh):
+                row = dict(zip(self.fields, values))
+                yield sort_key(row), int(n), row
+
+
+#: Rows RowFile.finish sorts in memory at a time (more: sorted runs on disk,
+#: merged).
+SORT_CHUNK = 50_000
+
+
+def _whole_lines(fh, state: dict):
+    """The lines of ``fh`` that end in a line end; a last one cut off
+    mid-write is left out (``state['changed']`` set)."""
+    for line in fh:
+        if line.endswith(("\n", "\r")):
+            yield line
+        else:
+            state["changed"] = True
 
 
 def check_config(path, config: dict, holder) -> None:
@@ -269,13 +366,6 @@ def config_difference(old: dict, new: dict) -> str | None:
     diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
     return "; ".join(f"{k}: recorded {old.get(k)!r}, now {new.get(k)!r}"
                      for k in diff) or None
-
-
-def _text(value) -> str:
-    """A value as csv writes it (so resumed and fresh rows compare equal)."""
-    if isinstance(value, float) and math.isnan(value):
-        return "nan"
-    return str(value)
 
 
 @contextlib.contextmanager
