@@ -51,6 +51,59 @@ def test_rowfile_finish_leaves_no_temporary(tmp_path, monkeypatch):
                                                                  "2,20"]
 
 
+def _shuffled_rowfile(path, n=50):
+    import random
+
+    from ahvctl.tools.runner import RowFile
+    rows = RowFile(path, ["k", "c", "v"], {"x": 1})
+    keys = [(k, c) for k in range(n) for c in ("b", "a")]
+    random.Random(0).shuffle(keys)
+    for k, c in keys:
+        rows.append({"k": k, "c": c, "v": f"{k}, {c!r}"})   # quoted
+    return rows
+
+
+def test_rowfile_finish_sorts_in_runs_byte_identically(tmp_path,
+                                                       monkeypatch):
+    """A file longer than SORT_CHUNK rows is sorted in runs merged from
+    disk: the same bytes as the sort in memory, the same rows returned,
+    no run left behind."""
+    from ahvctl.tools import runner
+
+    def key(r):
+        return int(r["k"]), r["c"]
+    whole = _shuffled_rowfile(tmp_path / "whole" / "r.csv")
+    expected = whole.finish(key)
+    monkeypatch.setattr(runner, "SORT_CHUNK", 7)
+    runs = _shuffled_rowfile(tmp_path / "runs" / "r.csv")
+    assert runs.finish(key) == expected
+    assert (tmp_path / "runs" / "r.csv").read_bytes() == \
+        (tmp_path / "whole" / "r.csv").read_bytes()
+    assert [(int(r["k"]), r["c"]) for r in expected] == sorted(
+        (k, c) for k in range(50) for c in ("a", "b"))
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == [
+        "r.csv", "r.csv.config.json"]
+    assert runs.finish(key, rows=False) is None
+
+
+def test_rowfile_finish_in_runs_leaves_nothing_on_a_full_disk(
+        tmp_path, monkeypatch):
+    from ahvctl.tools import runner
+
+    monkeypatch.setattr(runner, "SORT_CHUNK", 7)
+    rows = _shuffled_rowfile(tmp_path / "r.csv")
+    before = (tmp_path / "r.csv").read_bytes()
+
+    def full_disk(src, dst):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(files.os, "replace", full_disk)
+    with pytest.raises(OSError, match="No space left on device: .*r.csv"):
+        rows.finish(lambda r: int(r["k"]))
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "r.csv", "r.csv.config.json"]
+    assert (tmp_path / "r.csv").read_bytes() == before
+
+
 # -- a real full disk: a tiny tmpfs -----------------------------------------
 
 CLI = [sys.executable, "-m", "ahvctl.cli"]
