@@ -1,5 +1,6 @@
-"""Shared fixtures: the nominal trim and the generated model functions;
-the scheduling of the tests over pytest-xdist's workers."""
+"""Shared fixtures: the nominal trim, the generated model functions, a
+check that no process of a study is left; the scheduling of the tests
+over pytest-xdist's workers."""
 
 from __future__ import annotations
 
@@ -19,6 +20,32 @@ def nominal_trim():
 def cm():
     from ahvctl.model.codegen import compiled
     return compiled()
+
+
+def _group_gone(pgid: int, grace: float = 10.0) -> bool:
+    """Whether no process of the process group ``pgid`` is left, waiting
+    up to ``grace`` s: a study kills its workers with SIGKILL and joins
+    them before it exits, but the kernel may still be tearing a killed
+    process down on a loaded machine (a worker that went on computing
+    would still be there)."""
+    import subprocess
+    import time
+
+    deadline = time.monotonic() + grace
+    while True:
+        out = subprocess.run(["pgrep", "-g", str(pgid)], capture_output=True)
+        if out.stdout.strip() == b"":
+            return True
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.1)
+
+
+@pytest.fixture
+def group_gone():
+    """``group_gone(pgid, grace=10.0)``: True once no process of the
+    process group is left (stop tests: no worker outlives its study)."""
+    return _group_gone
 
 
 def _shares_module_fixture(item) -> bool:

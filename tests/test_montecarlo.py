@@ -157,22 +157,8 @@ def test_refuses_to_mix_studies(tmp_path):
                  "--out", str(tmp_path)]) == 1
 
 
-def _group_gone(pgid, grace=10.0):
-    """No process of the group is left (the runner SIGKILLs and joins its
-    workers before exiting; ``grace`` lets the kernel finish tearing down
-    a killed process on a loaded machine)."""
-    deadline = time.monotonic() + grace
-    while True:
-        out = subprocess.run(["pgrep", "-g", str(pgid)], capture_output=True)
-        if out.stdout.strip() == b"":
-            return True
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.1)
-
-
 @pytest.mark.slow
-def test_interrupted_and_resumed_equals_uninterrupted(tmp_path):
+def test_interrupted_and_resumed_equals_uninterrupted(tmp_path, group_gone):
     """SIGINT mid-study (200 samples x 2 controllers, 20 s horizons; some
     baseline runs fail, so failure rows are resumed too): exit status 130,
     no worker left, every finished row on disk; --resume then gives the
@@ -201,7 +187,7 @@ def test_interrupted_and_resumed_equals_uninterrupted(tmp_path):
     assert b"--resume" in err
     rows = read(csv_path)
     assert 0 < len(rows) < 400
-    assert _group_gone(proc.pid)            # nobody of the study is left
+    assert group_gone(proc.pid)             # nobody of the study is left
     subprocess.run(args + ["--out", str(part), "--resume"], check=True,
                    env=env, capture_output=True, timeout=600)
     assert (part / "montecarlo.csv").read_text() == \

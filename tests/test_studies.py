@@ -44,22 +44,6 @@ def wait_for_rows(path, n, proc, timeout=120):
     raise AssertionError("no rows appeared")
 
 
-def no_process_left(pgid, grace=10.0):
-    """No process of the group is left once the command has exited.  The
-    runner kills its workers with SIGKILL and joins them before exiting;
-    ``grace`` only allows the kernel to finish tearing down a killed
-    process on a loaded machine (a worker that went on computing would
-    still be there)."""
-    deadline = time.monotonic() + grace
-    while True:
-        out = subprocess.run(["pgrep", "-g", str(pgid)], capture_output=True)
-        if out.stdout.strip() == b"":
-            return True
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.1)
-
-
 @pytest.fixture(scope="module")
 def whole(tmp_path_factory):
     out = tmp_path_factory.mktemp("whole")
@@ -71,7 +55,7 @@ def whole(tmp_path_factory):
 @pytest.mark.slow
 @pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130),
                                             (signal.SIGTERM, 143)])
-def test_stop_and_resume(whole, tmp_path, signum, status):
+def test_stop_and_resume(whole, tmp_path, signum, status, group_gone):
     part = tmp_path / "part"
     # the one-simulate()-per-run engine is slow enough to stop mid-way
     proc = subprocess.Popen(BASE + ["--engine", "interconnect", "--out",
@@ -86,7 +70,7 @@ def test_stop_and_resume(whole, tmp_path, signum, status):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == status, err.decode()[-400:]
     assert b"--resume" in err and str(part).encode() in err
-    assert no_process_left(proc.pid)
+    assert group_gone(proc.pid)
     kept = rows_of(part / "sweep.csv")
     assert 0 < len(kept) < RUNS
     assert all(r["outcome"] and r["message"] is not None for r in kept)
@@ -154,7 +138,7 @@ def test_plots_from_the_files_alone(whole, tmp_path):
 
 
 @pytest.mark.slow
-def test_reproduce_stops_and_resumes(tmp_path):
+def test_reproduce_stops_and_resumes(tmp_path, group_gone):
     """Six 30 s runs on two workers: stopped after the first finishes."""
     args = [sys.executable, "-m", "ahvctl.cli", "reproduce", "--t-final",
             "30", "--jobs", "2"]
@@ -173,7 +157,7 @@ def test_reproduce_stops_and_resumes(tmp_path):
     assert proc.returncode == 130, err.decode()[-400:]
     kept = list((part / "runs").glob("*_*.npz"))
     assert 1 <= len(kept) < 6
-    assert no_process_left(proc.pid)
+    assert group_gone(proc.pid)
     subprocess.run(args + ["--out", str(part), "--resume"], check=True,
                    env=ENV, capture_output=True, timeout=600)
     assert (part / "metrics.csv").read_text() == \

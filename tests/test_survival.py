@@ -105,7 +105,8 @@ def test_a_refused_study_removes_the_directory_it_created(tmp_path):
 
 
 @pytest.mark.slow
-def test_second_montecarlo_refused_and_kill9_leaves_no_worker(tmp_path):
+def test_second_montecarlo_refused_and_kill9_leaves_no_worker(tmp_path,
+                                                            group_gone):
     """A second study into a running study's --out is refused in one line
     naming the holder's PID; kill -9 of the holder ends its workers within
     a few seconds and frees the directory; --resume then completes it."""
@@ -124,10 +125,7 @@ def test_second_montecarlo_refused_and_kill9_leaves_no_worker(tmp_path):
         assert proc.poll() is None and len(group_left(proc.pid)) == 3
         proc.kill()                                # kill -9, the parent only
         proc.communicate(timeout=30)
-        deadline = time.time() + 5
-        while group_left(proc.pid) and time.time() < deadline:
-            time.sleep(0.1)
-        assert group_left(proc.pid) == []
+        assert group_gone(proc.pid, grace=5)
     finally:
         if group_left(proc.pid):
             os.killpg(proc.pid, signal.SIGKILL)
@@ -141,7 +139,7 @@ def test_second_montecarlo_refused_and_kill9_leaves_no_worker(tmp_path):
 
 
 @pytest.mark.slow
-def test_kill9_of_a_sweep_leaves_no_worker(tmp_path):
+def test_kill9_of_a_sweep_leaves_no_worker(tmp_path, group_gone):
     part = tmp_path / "part"
     proc = subprocess.Popen(SWEEP + ["--out", str(part)], env=ENV,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -151,10 +149,7 @@ def test_kill9_of_a_sweep_leaves_no_worker(tmp_path):
         assert len(group_left(proc.pid)) == 3
         proc.kill()
         proc.communicate(timeout=30)
-        deadline = time.time() + 5
-        while group_left(proc.pid) and time.time() < deadline:
-            time.sleep(0.1)
-        assert group_left(proc.pid) == []
+        assert group_gone(proc.pid, grace=5)
     finally:
         if group_left(proc.pid):
             os.killpg(proc.pid, signal.SIGKILL)
