@@ -416,7 +416,8 @@ def run_sweep_study(out_dir, deltas, controllers=("ndobc", "baseline",
     finally:
         rows.close()
     order = {c: n for n, c in enumerate(controllers)}
-    rows.finish(lambda r: (int(r["sample"]), order[r["controller"]]))
+    rows.finish(lambda r: (int(r["sample"]), order[r["controller"]]),
+                rows=False)
     return load_sweep(out, scenario)
 
 
@@ -428,8 +429,11 @@ def _save_trace(folder, row, trace):
     try:
         np.save(tmp, np.vstack(trace))
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError):        # a full disk: name the file
+            from ..tools.files import naming
+            raise naming(exc, path) from None
         raise
 
 

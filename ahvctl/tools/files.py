@@ -7,7 +7,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["write_atomic"]
+__all__ = ["write_atomic", "atomic_file", "naming"]
 
 
 def write_atomic(path, text: str) -> None:
@@ -15,6 +15,16 @@ def write_atomic(path, text: str) -> None:
     directory, renamed over ``path`` when complete; the temporary is removed
     on any failure (a full disk, an interrupt), so a reader sees the old
     file or the new one, never a part."""
+    with atomic_file(path) as fh:
+        fh.write(text)
+
+
+@contextlib.contextmanager
+def atomic_file(path, newline: str | None = None):
+    """A text file to write ``path`` with, piece by piece: a temporary in
+    the same directory, renamed over ``path`` when the block ends, removed
+    if it raises (as :func:`write_atomic`; an OSError names ``path``).
+    ``newline`` as :func:`open` takes it (``""`` for csv)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
@@ -26,13 +36,24 @@ def write_atomic(path, text: str) -> None:
         except FileNotFoundError:
             mode = 0o666 & ~_umask()
         os.fchmod(fd, mode)
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "w", newline=newline) as fh:
+            yield fh
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if isinstance(exc, OSError):
+            raise naming(exc, path) from None
         raise
+
+
+def naming(exc: OSError, path) -> OSError:
+    """``exc`` with ``path`` as its file name if it names none (an
+    ``OSError`` from a write or a flush, e.g. a full disk: ``[Errno 28] No
+    space left on device: '<path>'``)."""
+    if exc.filename is not None or exc.errno is None:
+        return exc
+    return type(exc)(exc.errno, exc.strerror, str(path))
 
 
 def _umask() -> int:

@@ -15,9 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
-import io
 import json
-import math
 import os
 import signal
 from collections.abc import Callable, Iterable, Sequence
@@ -25,12 +23,12 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 from ..errors import InputError, wrong_type
-from .files import write_atomic
+from .files import atomic_file, naming, write_atomic
 
 __all__ = ["RowFile", "run_tasks", "StudyInterrupted", "ConfigMismatch",
            "config_difference", "check_config", "record_config",
            "worker_count", "end_with_parent", "TornRowWarning",
-           "stop_signals"]
+           "stop_signals", "check_scheduler"]
 
 
 class StudyInterrupted(RuntimeError):
@@ -58,6 +56,11 @@ class TornRowWarning(UserWarning):
 
 class RowFile:
     """A CSV file of result rows, written one flushed row at a time.
+
+    The rows are not held in memory: a resumed file is checked row by row,
+    :meth:`done` and :meth:`finish` read the file (the final sort holds at
+    most :data:`SORT_CHUNK` rows), so a long study's parent does not grow
+    with its rows.
 
     Parameters
     ----------
@@ -104,7 +107,8 @@ class RowFile:
         self.config_path = self.path.with_name(self.path.name +
                                                ".config.json")
         self.config = json.loads(json.dumps(config))
-        self.rows: list[dict] = []
+        #: Rows in the file (those resumed and those appended).
+        self.count = 0
         has_rows = self.path.exists() and self.path.stat().st_size > 0
         self._created = [p for p in (self.path, self.config_path)
                          if not p.exists()]
@@ -116,63 +120,84 @@ class RowFile:
                         f"({self.config_path.name}); cannot resume it")
             check_config(self.config_path, self.config, self.path.parent)
             if has_rows:
-                self.rows = self._read_complete()
+                self.count = self._read_complete()
         elif has_rows:
             raise ConfigMismatch(
                 f"{self.path} exists and is not empty: give --resume to "
                 "continue that study, or another --out")
         record_config(self.config_path, self.config)
-        self._fh = open(self.path, "a" if self.rows else "w", newline="")
+        self._fh = open(self.path, "a" if self.count else "w", newline="")
         self._writer = csv.DictWriter(self._fh, fieldnames=self.fields)
-        if not self.rows:
+        if not self.count:
             self._writer.writeheader()
             self._fh.flush()
 
-    def _read_complete(self) -> list[dict]:
-        """Rows already written.  A last line cut off mid-write (no
-        newline) is dropped silently, a torn or repeated row with a
-        warning; the file is then rewritten with the good rows only."""
+    def _read_complete(self) -> int:
+        """Check the rows already written; return how many are good.  A
+        last line cut off mid-write (no line end) is dropped silently, a
+        torn or repeated row with a warning; the file is then rewritten
+        with the good rows only.  Read row by row (twice when rewritten),
+        not held."""
+        state = {"changed": False}
+        count = 0
+        for _ in self._scan(state, warn=True):
+            count += 1
+        if state["changed"]:
+            with atomic_file(self.path, newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(self.fields)
+                for row in self._scan({}, warn=False):
+                    w.writerow([row[k] for k in self.fields])
+        return count
+
+    def _scan(self, state: dict, warn: bool):
+        """The good rows of the file, in order (dicts of text);
+        ``state['changed']`` set when a row or a cut last line is
+        dropped."""
         import warnings
 
-        text = self.path.read_text()
-        changed = False
-        if text and not text.endswith("\n"):
-            text = text[:text.rfind("\n") + 1]
-            changed = True
-        reader = csv.reader(io.StringIO(text, newline=""))
-        header = next(reader, None)
-        if header != self.fields:
-            raise ConfigMismatch(
-                f"{self.path} has columns {header}, expected {self.fields}")
-        rows, seen = [], set()
-        line = reader.line_num
-        for values in reader:
-            first, line = line + 1, reader.line_num
-            where = (f"{self.path} line {first}" if first == line
-                     else f"{self.path} lines {first}-{line}")
-            row = dict(zip(self.fields, values))
-            problem = self._torn(values, row)
-            if problem is None and self._key is not None:
-                k = self._key(row)
-                if k in seen:
-                    problem = f"repeats the run {k}"
-                seen.add(k)
-            if problem is not None:
-                warnings.warn(f"{where}: dropped a torn row ({problem}); "
-                              "its run is done again", TornRowWarning,
-                              stacklevel=3)
-                changed = True
-                continue
-            contradiction = self._check and self._check(row)
-            if contradiction:
-                raise ConfigMismatch(
-                    f"{where}: {contradiction}; this row does not belong "
-                    "to the recorded study (use another --out, or remove "
-                    "the row)")
-            rows.append(row)
-        if changed:
-            self._rewrite(rows)
-        return rows
+        with open(self.path, newline="") as fh:
+            reader = csv.reader(_whole_lines(fh, state))
+            header = next(reader, None)
+            if header != self.fields:
+                raise ConfigMismatch(f"{self.path} has columns {header}, "
+                                     f"expected {self.fields}")
+            seen = set()
+            line = reader.line_num
+            for values in reader:
+                first, line = line + 1, reader.line_num
+                where = (f"{self.path} line {first}" if first == line
+                         else f"{self.path} lines {first}-{line}")
+                row = dict(zip(self.fields, values))
+                problem = self._torn(values, row)
+                if problem is None and self._key is not None:
+                    k = self._key(row)
+                    if k in seen:
+                        problem = f"repeats the run {k}"
+                    seen.add(k)
+                if problem is not None:
+                    if warn:
+                        warnings.warn(f"{where}: dropped a torn row "
+                                      f"({problem}); its run is done again",
+                                      TornRowWarning, stacklevel=4)
+                    state["changed"] = True
+                    continue
+                contradiction = self._check and self._check(row)
+                if contradiction:
+                    raise ConfigMismatch(
+                        f"{where}: {contradiction}; this row does not "
+                        "belong to the recorded study (use another --out, "
+                        "or remove the row)")
+                yield row
+
+    def _rows(self):
+        """The rows of the file, in its order (dicts of text), one at a
+        time."""
+        with open(self.path, newline="") as fh:
+            reader = csv.reader(fh)
+            next(reader, None)
+            for values in reader:
+                yield dict(zip(self.fields, values))
 
     def _torn(self, values: list, row: dict) -> str | None:
         """What makes a row torn (None for a whole row)."""
@@ -185,24 +210,23 @@ class RowFile:
                 return f"{name} = {row[name]!r} does not parse"
         return None
 
-    def _rewrite(self, rows: list[dict]) -> None:
-        """Replace the file with these rows (atomically)."""
-        text = io.StringIO(newline="")
-        w = csv.DictWriter(text, fieldnames=self.fields)
-        w.writeheader()
-        w.writerows(rows)
-        write_atomic(self.path, text.getvalue())
-
     def done(self, key: Callable[[dict], tuple]) -> set:
-        """Keys of the rows already written."""
-        return {key(r) for r in self.rows}
+        """Keys of the rows already written (read from the file)."""
+        if not self.count:
+            return set()
+        self._fh.flush()
+        return {key(r) for r in self._rows()}
 
     def append(self, row: dict) -> None:
-        """Write one row and flush it to disk."""
-        self._writer.writerow({k: row.get(k, "") for k in self.fields})
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
-        self.rows.append({k: _text(row.get(k, "")) for k in self.fields})
+        """Write one row and flush it to disk (an OSError, e.g. a full
+        disk, names the file)."""
+        try:
+            self._writer.writerow({k: row.get(k, "") for k in self.fields})
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+        except OSError as exc:
+            raise naming(exc, self.path) from None
+        self.count += 1
 
     def close(self) -> None:
         if not self._fh.closed:
@@ -212,20 +236,98 @@ class RowFile:
         """Close, and remove the files this RowFile created if it holds no
         row (a study that failed before its first run finished leaves
         nothing that would block it).  Whether it removed them."""
-        self.close()
-        if self.rows:
+        with contextlib.suppress(OSError):  # what failed is the caller's error
+            self.close()
+        if self.count:
             return False
         for p in self._created:
             p.unlink(missing_ok=True)
         return bool(self._created)
 
-    def finish(self, sort_key: Callable[[dict], tuple]) -> list[dict]:
+    def finish(self, sort_key: Callable[[dict], tuple],
+               rows: bool = True) -> list[dict] | None:
         """Close, and rewrite the file with the rows in a deterministic
-        order (atomically).  Returns the sorted rows (as text)."""
+        order (atomically; stable, as ``sorted``).  At most
+        :data:`SORT_CHUNK` rows are held at a time: a longer file is sorted
+        in runs written beside it (temporaries, removed whatever happens)
+        and merged.  Returns the sorted rows (as text), or None if not
+        ``rows``."""
+        import heapq
+
         self.close()
-        rows = sorted(self.rows, key=sort_key)
-        self._rewrite(rows)                 # no temporary is left
-        return rows
+        runs: list[Path] = []
+        try:
+            chunk = []
+            for n, row in enumerate(self._rows()):
+                chunk.append((sort_key(row), n, row))
+                if len(chunk) == SORT_CHUNK:
+                    runs.append(self._spill(chunk))
+                    chunk = []
+            if runs:
+                if chunk:
+                    runs.append(self._spill(chunk))
+                chunk = []
+                ordered = heapq.merge(*(self._run(p, sort_key)
+                                        for p in runs))
+            else:
+                chunk.sort()
+                ordered = chunk
+            with atomic_file(self.path, newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(self.fields)
+                for _, _, row in ordered:
+                    w.writerow([row[k] for k in self.fields])
+        finally:
+            for p in runs:
+                p.unlink(missing_ok=True)
+        if not rows:
+            return None
+        if not runs:
+            return [row for _, _, row in chunk]
+        return list(self._rows())
+
+    def _spill(self, chunk: list) -> Path:
+        """Write a sorted run of ``(key, n, row)`` beside the file."""
+        import tempfile
+
+        chunk.sort()
+        fd, name = tempfile.mkstemp(dir=self.path.parent,
+                                    prefix=f".{self.path.name}.",
+                                    suffix=".sort.tmp")
+        path = Path(name)
+        try:
+            with os.fdopen(fd, "w", newline="") as fh:
+                w = csv.writer(fh)
+                for _, n, row in chunk:
+                    w.writerow([n, *(row[k] for k in self.fields)])
+        except BaseException as exc:
+            path.unlink(missing_ok=True)
+            if isinstance(exc, OSError):
+                raise naming(exc, self.path) from None
+            raise
+        return path
+
+    def _run(self, path: Path, sort_key):
+        """The ``(key, n, row)`` of a run, in its order."""
+        with open(path, newline="") as fh:
+            for n, *values in csv.reader(fh):
+                row = dict(zip(self.fields, values))
+                yield sort_key(row), int(n), row
+
+
+#: Rows RowFile.finish sorts in memory at a time (more: sorted runs on disk,
+#: merged).
+SORT_CHUNK = 50_000
+
+
+def _whole_lines(fh, state: dict):
+    """The lines of ``fh`` that end in a line end; a last one cut off
+    mid-write is left out (``state['changed']`` set)."""
+    for line in fh:
+        if line.endswith(("\n", "\r")):
+            yield line
+        else:
+            state["changed"] = True
 
 
 def check_config(path, config: dict, holder) -> None:
@@ -264,13 +366,6 @@ def config_difference(old: dict, new: dict) -> str | None:
     diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
     return "; ".join(f"{k}: recorded {old.get(k)!r}, now {new.get(k)!r}"
                      for k in diff) or None
-
-
-def _text(value) -> str:
-    """A value as csv writes it (so resumed and fresh rows compare equal)."""
-    if isinstance(value, float) and math.isnan(value):
-        return "nan"
-    return str(value)
 
 
 @contextlib.contextmanager
@@ -353,7 +448,8 @@ def run_tasks(work: Callable, tasks: Iterable, on_result: Callable, *,
         Local worker processes (default all cores; 1: in this process).
     scheduler : str, optional
         A Dask distributed scheduler's address (instead of local workers;
-        Dask's nanny restarts a dead worker and reruns its task).
+        Dask's nanny restarts a dead worker and the scheduler reruns its
+        task).
     initializer : callable, optional
         Run once here before local workers are started (e.g. load compiled
         kernels, which forked workers then inherit).
@@ -362,7 +458,10 @@ def run_tasks(work: Callable, tasks: Iterable, on_result: Callable, *,
         memory): its result, recorded as lost.  A local worker's death
         breaks the process pool; the tasks that had started and not
         finished are retried once in a new pool, the queued ones simply
-        rerun.  Without ``on_lost`` a second death raises.
+        rerun.  On Dask, a task is lost when its workers died more often
+        than the scheduler's ``distributed.scheduler.allowed-failures``
+        (default 3; 1: twice, as locally).  Without ``on_lost`` a lost
+        task raises RuntimeError.
 
     Returns
     -------
@@ -376,7 +475,9 @@ def run_tasks(work: Callable, tasks: Iterable, on_result: Callable, *,
         killed, scheduled Dask futures cancelled.
     """
     tasks = list(tasks)
-    if not scheduler:
+    if scheduler:
+        check_scheduler(scheduler)
+    else:
         jobs = worker_count(jobs, max(1, len(tasks)))
     if not tasks:
         return 0
@@ -389,10 +490,14 @@ def run_tasks(work: Callable, tasks: Iterable, on_result: Callable, *,
     # and leave a future's lock held, which hangs the interpreter's exit
     # (seen: a study that ignored its SIGINT).  Running in this process
     # (jobs=1) or on Dask, the handler raises, to interrupt the run itself.
-    state = {"signum": None, "poll": False}
+    # While a result is handed over (on_result writing a row and its
+    # trace), a signal is only recorded too and raised once it is done: a
+    # stop never splits a result's files, and the count it reports is the
+    # number of results written.
+    state = {"signum": None, "poll": False, "delivering": False}
 
     def stop(signum, frame):
-        if state["poll"]:
+        if state["poll"] or state["delivering"]:
             state["signum"] = signum
         else:
             raise _Stop(signum)
@@ -406,20 +511,16 @@ def run_tasks(work: Callable, tasks: Iterable, on_result: Callable, *,
     count = [0]
 
     def deliver(k, result):
-        on_result(k, result)
-        count[0] += 1
+        state["delivering"] = True
+        try:
+            on_result(k, result)
+            count[0] += 1
+        finally:
+            state["delivering"] = False
+        check()
     try:
         if scheduler:
-            from dask.distributed import Client, as_completed
-            with Client(scheduler) as client:
-                futures = client.map(work, tasks, pure=False)
-                index = {f.key: k for k, f in enumerate(futures)}
-                try:
-                    for fut in as_completed(futures):
-                        deliver(index[fut.key], fut.result())
-                except _Stop:
-                    client.cancel(futures)
-                    raise
+            _run_dask(work, tasks, deliver, scheduler, on_lost)
         else:
             if jobs == 1:
                 for k, task in enumerate(tasks):
@@ -438,6 +539,69 @@ def run_tasks(work: Callable, tasks: Iterable, on_result: Callable, *,
         for s, handler in old.items():
             signal.signal(s, handler)
     return count[0]
+
+
+def check_scheduler(address) -> None:
+    """Refuse a malformed Dask scheduler address (no port, a port out of
+    range, an unknown scheme) by name, before a client is made: a
+    ``dask.distributed.Client`` that fails to start stays behind and holds
+    up the interpreter's exit for a minute.  An address that parses is
+    tried by the client (an unreachable one fails after Dask's connect
+    timeout).
+
+    Raises
+    ------
+    InputTypeError
+        ``address`` is not a string.
+    InputError
+        ``address`` does not parse.
+    """
+    if not isinstance(address, str):
+        raise wrong_type("scheduler", address, "an address such as "
+                         "'tcp://HOST:PORT'")
+    from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.comm.registry import get_backend
+
+    try:
+        scheme, location = parse_address(address)
+        get_backend(scheme)
+        port = (parse_host_port(location)[1] if scheme in ("tcp", "tls")
+                else 1)
+        problem = None if 0 < port < 65536 else f"port {port} out of range"
+    except (ValueError, TypeError) as exc:
+        problem = str(exc)
+    if problem:
+        raise InputError(f"{address!r} is not a Dask scheduler address "
+                         f"({problem}); give tcp://HOST:PORT")
+
+
+def _run_dask(work, tasks, deliver, scheduler, on_lost):
+    """On a Dask cluster.  The scheduler reruns the task of a worker that
+    died (its nanny starts a new one); a task whose workers died more
+    often than the scheduler allows (``distributed.scheduler.
+    allowed-failures``, default 3) fails with ``KilledWorker``: it is
+    lost (``on_lost``).  Stopped, the futures are cancelled."""
+    from dask.distributed import Client, KilledWorker, as_completed
+
+    with Client(scheduler) as client:
+        futures = client.map(work, tasks, pure=False)
+        index = {f.key: k for k, f in enumerate(futures)}
+        try:
+            for fut in as_completed(futures):
+                k = index[fut.key]
+                try:
+                    result = fut.result()
+                except KilledWorker as exc:
+                    if on_lost is None:
+                        n = exc.allowed_failures + 1
+                        raise RuntimeError(
+                            f"task {k} lost its worker {n} times (on "
+                            f"{scheduler})") from None
+                    result = on_lost(k)
+                deliver(k, result)
+        except BaseException:
+            client.cancel(futures)
+            raise
 
 
 def _run_pool(work, tasks, deliver, jobs, on_lost, check=lambda: None):
@@ -583,11 +747,22 @@ def _ignore_signals():
 
 
 def _kill(pool: ProcessPoolExecutor) -> None:
-    """Cancel what is queued and end the workers now."""
-    procs = list(getattr(pool, "_processes", {}).values())
+    """Cancel what is queued and end the workers now; return once the
+    pool's manager thread has closed its pipes (a process that exits while
+    that thread still runs races concurrent.futures' exit hook, which then
+    writes to a closed pipe: "Exception ignored ... Bad file descriptor"
+    after the study's own one-line message)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)
     pool.shutdown(wait=False, cancel_futures=True)
     for p in procs:
         if p.is_alive():
             p.kill()
     for p in procs:
         p.join(timeout=2)
+    if manager is not None:
+        manager.join(timeout=_MANAGER_JOIN)
+
+
+#: Seconds to wait for a killed pool's manager thread to finish.
+_MANAGER_JOIN = 5.0
