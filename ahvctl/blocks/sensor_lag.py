@@ -82,9 +82,11 @@ class SensorLag:
             raise InputError("SensorLag.tau names no state to lag")
         for n, v in taus.items():
             if isinstance(v, bool) or not isinstance(v, (int, float)) or \
-                    not (math.isfinite(v) and v > 0):
+                    not (math.isfinite(v) and v > 0
+                         and math.isfinite(1.0 / v)):
                 raise InputError(f"SensorLag.tau[{n!r}] = {v!r} must be a "
-                                 "positive finite time constant [s]")
+                                 "positive finite time constant [s] (with a "
+                                 "finite bandwidth 1/tau)")
         object.__setattr__(self, "_taus", {n: float(taus[n])
                                            for n in STATE_NAMES if n in taus})
 
