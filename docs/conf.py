@@ -56,7 +56,9 @@ extensions = [
 
 # The Markdown pages are also read on GitHub: keep them plain MyST.
 source_suffix = {".rst": "restructuredtext", ".md": "myst-nb"}
-exclude_patterns = ["_build", "_ext", "figures", "conf.py",
+# api/examples: reST examples included by the API pages (and run as
+# doctests by tests/test_doctests.py), not pages of their own
+exclude_patterns = ["_build", "_ext", "figures", "conf.py", "api/examples",
                     "**/.ipynb_checkpoints"]
 templates_path = ["_templates"]
 root_doc = "index"

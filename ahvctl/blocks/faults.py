@@ -165,6 +165,25 @@ class Fault:
         An unknown kind or state, a missing or misplaced value, state or
         ramp, a value out of range, a time or ramp that is negative or not
         finite.
+
+    Examples
+    --------
+    Half the elevator's effectiveness from t = 1 s; the text form is the
+    one of ``--fault`` on the command line:
+
+    >>> import ahvctl
+    >>> f = ahvctl.Fault("elevator-loss", 0.5, t=1.0)
+    >>> f.label()
+    'elevator-loss:0.5@1'
+    >>> ahvctl.Fault.parse("sensor-bias:alpha=0.01@60")
+    Fault(kind='sensor-bias', value=0.01, t=60.0, state='alpha', ramp=0.0)
+
+    In a run the loop also outputs what the plant receives:
+
+    >>> resp = ahvctl.simulate("ndobc", t_final=2.0, faults=[f])
+    >>> de, de_eff = resp.outputs["delta_e"][-1], resp.outputs["delta_e_eff"][-1]
+    >>> print(f"{de_eff / de:.2f}")
+    0.50
     """
 
     kind: str

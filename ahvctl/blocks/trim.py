@@ -89,6 +89,24 @@ def trim(V: float = CRUISE["V"], h: float = CRUISE["h"],
         If V or h are not finite or lie outside the envelope
         (:data:`~ahvctl.constants.ENVELOPE`), if the root finder fails, or if
         the solution leaves the envelope (alpha or beta out of range).
+
+    Examples
+    --------
+    The paper's cruise point, Mach 15 at 110,000 ft:
+
+    >>> import ahvctl
+    >>> tp = ahvctl.trim()
+    >>> print(f"alpha = {tp.states['alpha']:.5f} rad, "
+    ...       f"delta_e = {tp.inputs['delta_e']:.5f} rad, "
+    ...       f"beta_c = {tp.inputs['beta_c']:.4f}")
+    alpha = 0.03123 rad, delta_e = -0.00695 rad, beta_c = 0.1762
+    >>> print(tp.residual < 1e-10)
+    True
+
+    Slower and lower, the vehicle needs a larger angle of attack:
+
+    >>> print(f"{ahvctl.trim(14500.0, 108000.0).states['alpha']:.4f} rad")
+    0.0350 rad
     """
     V, h = check_real("V", V, "trim"), check_real("h", h, "trim")
     outside = envelope_violation({"V": V, "h": h}, ("V", "h"))

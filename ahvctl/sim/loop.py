@@ -338,6 +338,36 @@ def closed_loop(controller="ndobc", perturbations=None, *,
         An unknown controller or observer input, a setting of the wrong
         type, a controller block without the outputs ``delta_e, beta_c``,
         a sample time (use :func:`sampled_loop`).
+
+    Examples
+    --------
+    The paper's loop: the plant's 7 states and the NDO's 18, the commands
+    and the six disturbances as inputs:
+
+    >>> import ahvctl
+    >>> loop = ahvctl.closed_loop("ndobc")
+    >>> loop.nstates
+    25
+    >>> loop.input_labels
+    ['yr_V', 'yr_h', 'd1', 'd2', 'd3', 'd4', 'd5', 'd6']
+    >>> ahvctl.closed_loop("baseline").nstates      # no observer
+    7
+
+    :func:`ahvctl.simulate` runs a loop from trim (the observer started
+    per Remark 3):
+
+    >>> resp = ahvctl.simulate(loop=loop, t_final=2.0)
+    >>> print(f"h(2 s) = {resp.outputs['h'][-1]:.1f} ft")
+    h(2 s) = 110052.2 ft
+
+    An observer of one's own is a block with the NDO's signal names (here
+    the linear disturbance observer of :mod:`ahvctl.blocks.ldo`, 12
+    states):
+
+    >>> from ahvctl.blocks.ldo import linear_observer_system
+    >>> ldo_loop = ahvctl.closed_loop("ndobc", observer=linear_observer_system())
+    >>> ldo_loop.nstates
+    19
     """
     spec = spec_from(controller, spec, **settings)
     if spec.sampled:

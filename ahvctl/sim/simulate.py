@@ -146,6 +146,40 @@ def simulate(controller="ndobc", *, spec: LoopSpec | None = None,
         controller checks V, h and alpha on every call).
     ahvctl.tools.lie.SingularDecouplingError
         If A(x) becomes singular (the message gives time and state).
+
+    Examples
+    --------
+    Two seconds of the paper's NDOBC loop from the Mach 15 trim, with the
+    paper's command steps (V +120 ft/s, h +2,000 ft, raw steps at t = 0);
+    the outputs are read by name:
+
+    >>> import ahvctl
+    >>> resp = ahvctl.simulate("ndobc", t_final=2.0)
+    >>> resp.outputs["h"].shape             # 0, 0.01, ..., 2 s
+    (201,)
+    >>> print(f"h(2 s) = {resp.outputs['h'][-1]:.1f} ft")
+    h(2 s) = 110052.2 ft
+
+    Without disturbances the baseline NDI gives the same run (the paper's
+    nominal performance recovery):
+
+    >>> base = ahvctl.simulate("baseline", t_final=2.0)
+    >>> print(f"h(2 s) = {base.outputs['h'][-1]:.1f} ft")
+    h(2 s) = 110052.2 ft
+
+    A disturbance is a function of the time grid: here d3 = 30 ft/s from
+    t = 1 s (a jump: give its time in ``breakpoints``).  The observer's
+    estimate ``w_hat3`` converges to it:
+
+    >>> import numpy as np
+    >>> def d(T):
+    ...     out = np.zeros((6, len(T)))
+    ...     out[2] = np.where(T >= 1.0, 30.0, 0.0)
+    ...     return out
+    >>> resp = ahvctl.simulate("ndobc", t_final=3.0, disturbance=d,
+    ...                        breakpoints=(1.0,))
+    >>> print(f"w_hat3(3 s) = {resp.outputs['w_hat3'][-1]:.2f} ft/s")
+    w_hat3(3 s) = 30.00 ft/s
     """
     if loop is not None:
         if spec is not None or not isinstance(controller, str) or any(

@@ -108,6 +108,28 @@ class LoopSpec:
     LoopSpecError
         An unknown name, a setting of the wrong type, or settings that do
         not go together (a discrete observer without a sample time).
+
+    Examples
+    --------
+    The loop described once; every engine takes it as ``spec=``:
+
+    >>> import ahvctl
+    >>> spec = ahvctl.LoopSpec("ndobc", actuators=ahvctl.ActuatorLimits())
+    >>> spec.label, spec.sample_time
+    ('ndobc', None)
+    >>> resp = ahvctl.simulate(spec=spec, t_final=2.0)
+    >>> "delta_e_rate" in resp.output_labels      # the elevator's rate
+    True
+
+    A copy with a setting changed is validated again; settings that do
+    not go together are refused:
+
+    >>> spec.replace(sample_time=0.01).observer_method
+    'implicit'
+    >>> ahvctl.LoopSpec(observer="implicit")
+    Traceback (most recent call last):
+        ...
+    ahvctl.errors.LoopSpecError: observer 'implicit' is a discrete NDO: give sample_time too (without it the loop has the continuous NDO)
     """
 
     controller: object = "ndobc"

@@ -52,6 +52,8 @@ ROOT = DOCS.parent
 PACKAGE = ROOT / "ahvctl"
 EXAMPLES = ROOT / "examples"
 NOTEBOOKS = EXAMPLES / "notebooks"
+# Examples of API objects kept as reST files (docs/api/examples/<name>.rst)
+EXAMPLES_RST = DOCS / "api" / "examples"
 
 # Scripts that run in a few seconds: executed by the build, with these
 # arguments (``{out}`` is the figure path).  Every other example takes a
@@ -260,8 +262,22 @@ def module_page(modname: str) -> str:
             opts = "   :members:\n"
             if obj.__bases__ != (object,):      # no "Bases: object"
                 opts += "   :show-inheritance:\n"
-        out.append(f".. {d}:: {n}\n{opts}")
+        out.append(f".. {d}:: {n}\n{opts}" + _example_file(full, n, obj))
     return "\n".join(out)
+
+
+def _example_file(full: str, name: str, obj) -> str:
+    """The content that shows ``api/examples/<name>.rst`` (examples kept
+    beside the API pages, run as doctests by tests/test_doctests.py) under
+    the object's docstring, or ''."""
+    import ahvctl
+    public = (f"ahvctl.{name}" if getattr(ahvctl, name, None) is obj
+              else f"{full}.{name}")
+    path = EXAMPLES_RST / f"{public}.rst"
+    if not path.exists():
+        return ""
+    return ("\n   .. rubric:: Examples\n\n"
+            f"   .. include:: ../examples/{path.name}\n")
 
 
 def package_page() -> str:
