@@ -115,3 +115,8 @@ html_theme_options = {
 # for their tables); the gallery and the API keep their section navigation.
 html_sidebars = {"*": []}
 pygments_style = "sphinx"
+# Literal blocks (``::`` in docstrings, fences without a language in the
+# Markdown pages) hold ASCII diagrams, block banners and equations: shown
+# as plain text.  Code is marked as such (```python, .. code-block::
+# python, doctests).
+highlight_language = "none"

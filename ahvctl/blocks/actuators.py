@@ -6,31 +6,33 @@ blocks here add what a vehicle cannot do, as blocks of the Fig. 1 loop
 (:func:`ahvctl.sim.loop.closed_loop`, ``actuators=``, ``sensors=``); without
 them the loop is the paper's, bit for bit.
 
-# --------------------------------------------------------------------------
-# Block ``elevator``  (ct.NonlinearIOSystem, continuous time, 2 states)
-#
-#   states   delta_e [rad]        surface position
-#            delta_e_r [rad/s]    actuator rate state (the surface moves at
-#                                 clip(delta_e_r, +-delta_e_rate_max))
-#   inputs   delta_e_cmd [rad]
-#   outputs  delta_e [rad]        within +-delta_e_max
-#            delta_e_rate [rad/s] the surface's rate, within
-#                                 +-delta_e_rate_max
-#   params   act_de_wn [rad/s], act_de_zeta [-], act_de_max [rad],
-#            act_de_rate_max [rad/s]
-# --------------------------------------------------------------------------
-# Block ``engine_limit``  (ct.NonlinearIOSystem, static)
-#
-#   inputs   beta_c_cmd [-]
-#   outputs  beta_c [-] = clip(beta_c_cmd, beta_c_min, beta_c_max)
-#   params   act_bc_min, act_bc_max
-# --------------------------------------------------------------------------
-# Block ``sensors``  (ct.NonlinearIOSystem, static, time varying)
-#
-#   inputs   V, gamma, h, alpha, q, beta, beta_dot (true state)
-#   outputs  V_meas, ..., beta_dot_meas = state + bias + n(t)
-#   params   none (the noise sequence is the block's own, from its seed)
-# --------------------------------------------------------------------------
+The blocks and their signals::
+
+    # --------------------------------------------------------------------------
+    # Block ``elevator``  (ct.NonlinearIOSystem, continuous time, 2 states)
+    #
+    #   states   delta_e [rad]        surface position
+    #            delta_e_r [rad/s]    actuator rate state (the surface moves at
+    #                                 clip(delta_e_r, +-delta_e_rate_max))
+    #   inputs   delta_e_cmd [rad]
+    #   outputs  delta_e [rad]        within +-delta_e_max
+    #            delta_e_rate [rad/s] the surface's rate, within
+    #                                 +-delta_e_rate_max
+    #   params   act_de_wn [rad/s], act_de_zeta [-], act_de_max [rad],
+    #            act_de_rate_max [rad/s]
+    # --------------------------------------------------------------------------
+    # Block ``engine_limit``  (ct.NonlinearIOSystem, static)
+    #
+    #   inputs   beta_c_cmd [-]
+    #   outputs  beta_c [-] = clip(beta_c_cmd, beta_c_min, beta_c_max)
+    #   params   act_bc_min, act_bc_max
+    # --------------------------------------------------------------------------
+    # Block ``sensors``  (ct.NonlinearIOSystem, static, time varying)
+    #
+    #   inputs   V, gamma, h, alpha, q, beta, beta_dot (true state)
+    #   outputs  V_meas, ..., beta_dot_meas = state + bias + n(t)
+    #   params   none (the noise sequence is the block's own, from its seed)
+    # --------------------------------------------------------------------------
 
 Elevator.  Below the limits it is the second-order actuator
 ``delta_e'' + 2 zeta wn delta_e' + wn^2 delta_e = wn^2 delta_e_cmd``,

@@ -1,15 +1,17 @@
 """Baseline nonlinear dynamic inversion and the composite NDOBC law (eq. 18).
 
-# --------------------------------------------------------------------------
-# Block ``controller``  (ct.NonlinearIOSystem, static)
-#
-#   inputs   V, gamma, h, alpha, q, beta, beta_dot (plant state),
-#            yr_V [ft/s], yr_h [ft] (commands),
-#            w_hat1..6 (disturbance estimate; compensated designs only)
-#   outputs  delta_e [rad], beta_c [-]
-#   params   c10, c11, c12 (velocity loop), c20, c21, c22, c23 (altitude
-#            loop); defaults from the paper
-# --------------------------------------------------------------------------
+The block and its signals::
+
+    # --------------------------------------------------------------------------
+    # Block ``controller``  (ct.NonlinearIOSystem, static)
+    #
+    #   inputs   V, gamma, h, alpha, q, beta, beta_dot (plant state),
+    #            yr_V [ft/s], yr_h [ft] (commands),
+    #            w_hat1..6 (disturbance estimate; compensated designs only)
+    #   outputs  delta_e [rad], beta_c [-]
+    #   params   c10, c11, c12 (velocity loop), c20, c21, c22, c23 (altitude
+    #            loop); defaults from the paper
+    # --------------------------------------------------------------------------
 
 The law::
 

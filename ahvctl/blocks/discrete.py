@@ -9,40 +9,42 @@ implicit NDO is the proper implicit discretisation below.  The
 sampled-data loop (:func:`ahvctl.sim.loop.sampled_loop`) runs them
 against the continuous plant (:mod:`ahvctl.sim.sampled`).
 
-# --------------------------------------------------------------------------
-# Block ``ndo``, method 'explicit'  (ct.NonlinearIOSystem, dt = Ts, 18 states)
-#
-#   states   w_hat1..6, xbar_hat_*, w_dot_hat1..6 at sample k (as the
-#            continuous NDO, :mod:`ahvctl.blocks.observer`)
-#   inputs   V ... beta_dot (sampled state), delta_e, beta_c (held input)
-#   outputs  the states (no feedthrough: the estimate at t_k uses the data
-#            up to t_(k-1))
-#   params   ndo_lambda, ndo_L (as the continuous NDO)
-#   update   s[k+1] = s[k] + Ts f(s[k], x[k], u[k]): forward Euler of
-#            eq. (15), f the continuous block's own update function
-# --------------------------------------------------------------------------
-# Block ``ndo``, method 'implicit'  (ct.NonlinearIOSystem, dt = Ts, 27 states)
-#
-#   states   xbar_hat_* (z0), z1_V ... z1_beta_dot, w_dot_hat1..6 (z2) after
-#            the sample t_(k-1) (module docstring: w_hat = z1 + Ts/2 z2);
-#            F_V, F_gamma, F_h, F_alpha, F_q, F_beta_dot: the nominal model's
-#            xbar' = fbar(x) + gbar(x) u at t_(k-1) (the known part);
-#            held_delta_e, held_beta_c: the input held since t_(k-1);
-#            started: 0 until the first sample is processed
-#   inputs   V ... beta_dot (sampled state), delta_e, beta_c (held input)
-#   outputs  w_hat1..6, xbar_hat_*, w_dot_hat1..6 after the sample t_k
-#            (feedthrough from the sampled state only, not from u: the
-#            controller can use them at t_k)
-#   params   ndo_lambda, ndo_L (as the continuous NDO)
-# --------------------------------------------------------------------------
-# Block ``controller``  (ct.NonlinearIOSystem, dt = Ts)
-#
-#   static   delta_e, beta_c = eq. (18) of the sampled inputs (the
-#            continuous block's own output function), held by the ZOH
-#   delay    with ``delay=True`` two states ``u_delta_e, u_beta_c``: the
-#            law computed at t_k is applied from t_(k+1) (one sample of
-#            computation time)
-# --------------------------------------------------------------------------
+The blocks and their signals::
+
+    # --------------------------------------------------------------------------
+    # Block ``ndo``, method 'explicit'  (ct.NonlinearIOSystem, dt = Ts, 18 states)
+    #
+    #   states   w_hat1..6, xbar_hat_*, w_dot_hat1..6 at sample k (as the
+    #            continuous NDO, ahvctl.blocks.observer)
+    #   inputs   V ... beta_dot (sampled state), delta_e, beta_c (held input)
+    #   outputs  the states (no feedthrough: the estimate at t_k uses the data
+    #            up to t_(k-1))
+    #   params   ndo_lambda, ndo_L (as the continuous NDO)
+    #   update   s[k+1] = s[k] + Ts f(s[k], x[k], u[k]): forward Euler of
+    #            eq. (15), f the continuous block's own update function
+    # --------------------------------------------------------------------------
+    # Block ``ndo``, method 'implicit'  (ct.NonlinearIOSystem, dt = Ts, 27 states)
+    #
+    #   states   xbar_hat_* (z0), z1_V ... z1_beta_dot, w_dot_hat1..6 (z2) after
+    #            the sample t_(k-1) (module docstring: w_hat = z1 + Ts/2 z2);
+    #            F_V, F_gamma, F_h, F_alpha, F_q, F_beta_dot: the nominal model's
+    #            xbar' = fbar(x) + gbar(x) u at t_(k-1) (the known part);
+    #            held_delta_e, held_beta_c: the input held since t_(k-1);
+    #            started: 0 until the first sample is processed
+    #   inputs   V ... beta_dot (sampled state), delta_e, beta_c (held input)
+    #   outputs  w_hat1..6, xbar_hat_*, w_dot_hat1..6 after the sample t_k
+    #            (feedthrough from the sampled state only, not from u: the
+    #            controller can use them at t_k)
+    #   params   ndo_lambda, ndo_L (as the continuous NDO)
+    # --------------------------------------------------------------------------
+    # Block ``controller``  (ct.NonlinearIOSystem, dt = Ts)
+    #
+    #   static   delta_e, beta_c = eq. (18) of the sampled inputs (the
+    #            continuous block's own output function), held by the ZOH
+    #   delay    with ``delay=True`` two states ``u_delta_e, u_beta_c``: the
+    #            law computed at t_k is applied from t_(k+1) (one sample of
+    #            computation time)
+    # --------------------------------------------------------------------------
 
 
 The implicit observer

@@ -32,25 +32,27 @@ plant receives the faulted ``delta_e_eff, beta_c_eff``.  Sensor faults act
 on the reading last, after the sensor block and the sensor lag: what the
 controller and the observer read.
 
-# --------------------------------------------------------------------------
-# Block ``actuator_faults``  (ct.NonlinearIOSystem, continuous time, one
-#                             state per stuck surface or engine)
-#
-#   states   hold<i> [rad or -]: the value fault i holds (set at its time)
-#   inputs   delta_e [rad], beta_c [-]: what the surface and engine would
-#            produce without the faults
-#   outputs  delta_e_eff [rad], beta_c_eff [-]: what the vehicle receives
-#   params   none (the faults are the block's own)
-# --------------------------------------------------------------------------
-# Block ``sensor_faults``  (ct.NonlinearIOSystem, continuous time, one
-#                           state per frozen sensor)
-#
-#   states   hold<i> [the state's unit]: the reading fault i holds
-#   inputs   the readings V ... beta_dot before the faults (the true state,
-#            or the sensor block's / the sensor lag's outputs)
-#   outputs  V_meas, ..., beta_dot_meas: what the controller reads
-#   params   none
-# --------------------------------------------------------------------------
+The blocks and their signals::
+
+    # --------------------------------------------------------------------------
+    # Block ``actuator_faults``  (ct.NonlinearIOSystem, continuous time, one
+    #                             state per stuck surface or engine)
+    #
+    #   states   hold<i> [rad or -]: the value fault i holds (set at its time)
+    #   inputs   delta_e [rad], beta_c [-]: what the surface and engine would
+    #            produce without the faults
+    #   outputs  delta_e_eff [rad], beta_c_eff [-]: what the vehicle receives
+    #   params   none (the faults are the block's own)
+    # --------------------------------------------------------------------------
+    # Block ``sensor_faults``  (ct.NonlinearIOSystem, continuous time, one
+    #                           state per frozen sensor)
+    #
+    #   states   hold<i> [the state's unit]: the reading fault i holds
+    #   inputs   the readings V ... beta_dot before the faults (the true state,
+    #            or the sensor block's / the sensor lag's outputs)
+    #   outputs  V_meas, ..., beta_dot_meas: what the controller reads
+    #   params   none
+    # --------------------------------------------------------------------------
 
 Timing.  A fault that jumps (a step of loss or bias, a surface stuck at a
 given angle) takes effect :data:`~ahvctl.constants.JUMP_SHIFT` = 1e-5 s

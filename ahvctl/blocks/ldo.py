@@ -1,16 +1,18 @@
 """A linear disturbance observer: the NDO's linear counterpart.
 
-# --------------------------------------------------------------------------
-# Block ``ldo``  (ct.NonlinearIOSystem, continuous time, 12 states)
-#
-#   states   w_hat1..6, xbar_hat_V ... xbar_hat_beta_dot
-#   inputs   V ... beta_dot (the state), delta_e, beta_c
-#   outputs  the states
-#   params   ldo_l1 [1/s], ldo_l2 [1/s^2]
-#
-#   xbar_hat' = fbar(x) + gbar(x) u + w_hat + l1 (xbar - xbar_hat)
-#   w_hat'    = l2 (xbar - xbar_hat)
-# --------------------------------------------------------------------------
+The block and its signals::
+
+    # --------------------------------------------------------------------------
+    # Block ``ldo``  (ct.NonlinearIOSystem, continuous time, 12 states)
+    #
+    #   states   w_hat1..6, xbar_hat_V ... xbar_hat_beta_dot
+    #   inputs   V ... beta_dot (the state), delta_e, beta_c
+    #   outputs  the states
+    #   params   ldo_l1 [1/s], ldo_l2 [1/s^2]
+    #
+    #   xbar_hat' = fbar(x) + gbar(x) u + w_hat + l1 (xbar - xbar_hat)
+    #   w_hat'    = l2 (xbar - xbar_hat)
+    # --------------------------------------------------------------------------
 
 Channel by channel on xbar, with estimation-error poles at
 ``s^2 + l1 s + l2``.  Unlike the paper's finite-time NDO it has a

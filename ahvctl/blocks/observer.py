@@ -1,20 +1,22 @@
 """Finite-time nonlinear disturbance observer (paper eq. 15).
 
-# --------------------------------------------------------------------------
-# Block ``ndo``  (ct.NonlinearIOSystem, continuous time, 18 states)
-#
-#   states   w_hat1..6        z1: estimate of the lumped disturbance w
-#            xbar_hat_V, xbar_hat_gamma, xbar_hat_h, xbar_hat_alpha,
-#            xbar_hat_q, xbar_hat_beta_dot
-#                             z0: estimate of xbar = p^T x
-#            w_dot_hat1..6    z2: estimate of w'
-#   inputs   V, gamma, h, alpha, q, beta, beta_dot (plant state),
-#            delta_e, beta_c (control)
-#   outputs  the states, under the same names
-#   params   ndo_lambda = (lambda0, lambda1, lambda2), default (3, 1.5, 1.1)
-#            ndo_L = (L_1..L_6) for (V, gamma, h, alpha, q, beta_dot),
-#            default (10, 0.01, 100, 0.5, 1, 5)
-# --------------------------------------------------------------------------
+The block and its signals::
+
+    # --------------------------------------------------------------------------
+    # Block ``ndo``  (ct.NonlinearIOSystem, continuous time, 18 states)
+    #
+    #   states   w_hat1..6        z1: estimate of the lumped disturbance w
+    #            xbar_hat_V, xbar_hat_gamma, xbar_hat_h, xbar_hat_alpha,
+    #            xbar_hat_q, xbar_hat_beta_dot
+    #                             z0: estimate of xbar = p^T x
+    #            w_dot_hat1..6    z2: estimate of w'
+    #   inputs   V, gamma, h, alpha, q, beta, beta_dot (plant state),
+    #            delta_e, beta_c (control)
+    #   outputs  the states, under the same names
+    #   params   ndo_lambda = (lambda0, lambda1, lambda2), default (3, 1.5, 1.1)
+    #            ndo_L = (L_1..L_6) for (V, gamma, h, alpha, q, beta_dot),
+    #            default (10, 0.01, 100, 0.5, 1, 5)
+    # --------------------------------------------------------------------------
 
 For each channel i (xbar_i, with Lipschitz constant L_i)::
 

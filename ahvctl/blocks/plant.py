@@ -1,17 +1,19 @@
 """The true plant: the AHV model with perturbations and external disturbances.
 
-# --------------------------------------------------------------------------
-# Block ``plant``  (ct.NonlinearIOSystem, continuous time)
-#
-#   states   V [ft/s], gamma [rad], h [ft], alpha [rad], q [rad/s],
-#            beta [-], beta_dot [1/s]
-#   inputs   delta_e [rad], beta_c [-], d1..d6 (units of the derivatives of
-#            V, gamma, h, alpha, q, beta_dot)
-#   outputs  the full state, under the state names
-#   params   D_m, D_I, D_S, D_cbar, D_rho, D_ce, D_CMa: relative
-#            perturbations of the true plant (Yang et al. 2013, eq. (7);
-#            docs/model.md, "Perturbations"), default 0
-# --------------------------------------------------------------------------
+The block and its signals::
+
+    # --------------------------------------------------------------------------
+    # Block ``plant``  (ct.NonlinearIOSystem, continuous time)
+    #
+    #   states   V [ft/s], gamma [rad], h [ft], alpha [rad], q [rad/s],
+    #            beta [-], beta_dot [1/s]
+    #   inputs   delta_e [rad], beta_c [-], d1..d6 (units of the derivatives of
+    #            V, gamma, h, alpha, q, beta_dot)
+    #   outputs  the full state, under the state names
+    #   params   D_m, D_I, D_S, D_cbar, D_rho, D_ce, D_CMa: relative
+    #            perturbations of the true plant (Yang et al. 2013, eq. (7);
+    #            docs/model.md, "Perturbations"), default 0
+    # --------------------------------------------------------------------------
 
 The right side is the generated ``rhs`` of :mod:`ahvctl.model.codegen` evaluated
 with the perturbed model constants on the thrust branch that beta is on.

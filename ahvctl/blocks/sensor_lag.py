@@ -7,19 +7,21 @@ constant ``tau``: the signal the controller and the NDO read trails the
 true one by about ``tau`` seconds and is attenuated above ``1/tau`` rad/s.
 It is off by default (the paper's loop reads the true state).
 
-# --------------------------------------------------------------------------
-# Block ``sensor_lag``  (ct.NonlinearIOSystem, continuous time,
-#                        one state per lagged measurement)
-#
-#   states   <s> for each lagged state s [the unit of s]: the reading
-#   inputs   V, gamma, h, alpha, q, beta, beta_dot: what the sensor sees
-#            (the true state, or the noisy one after the sensor block)
-#   outputs  V_meas, ..., beta_dot_meas: the lagged reading of a lagged
-#            state, the input itself of the others
-#   params   none (the time constants are the block's own)
-#
-#   state equation   s' = (u_s - s) / tau_s
-# --------------------------------------------------------------------------
+The block and its signals::
+
+    # --------------------------------------------------------------------------
+    # Block ``sensor_lag``  (ct.NonlinearIOSystem, continuous time,
+    #                        one state per lagged measurement)
+    #
+    #   states   <s> for each lagged state s [the unit of s]: the reading
+    #   inputs   V, gamma, h, alpha, q, beta, beta_dot: what the sensor sees
+    #            (the true state, or the noisy one after the sensor block)
+    #   outputs  V_meas, ..., beta_dot_meas: the lagged reading of a lagged
+    #            state, the input itself of the others
+    #   params   none (the time constants are the block's own)
+    #
+    #   state equation   s' = (u_s - s) / tau_s
+    # --------------------------------------------------------------------------
 
 The loop builders place it after the sensor block (the noise is lagged as
 well, as in a sensor with an output filter); every engine runs it: the

@@ -40,12 +40,6 @@ continuous part's at the grid time, the discrete part's as held there.
 
 Reliance on python-control internals: the simulator evaluates both parts
 with ``_update_params``, ``_rhs`` and ``_out`` (the public ``dynamics()``
-and ``output()`` reset the parameters on every call), the internals that
-:func:`ahvctl.tools.interconnect.check_internals` lists and checks when
-the parts are built and again here, before a run.
-
-Reliance on python-control internals: the simulator evaluates both parts
-with ``_update_params``, ``_rhs`` and ``_out`` (the public ``dynamics()``
 and ``output()`` set the parameters again on every call), the internals
 that :func:`ahvctl.tools.interconnect.check_internals` lists and checks
 when the parts are built, and again before a run.

@@ -11,7 +11,9 @@ evaluations per step, which matters because evaluating the closed loop is
 what a run costs (docs/performance.md has the measured figures).
 
 :class:`RK4` is an :class:`scipy.integrate.OdeSolver` subclass, so it can be
-handed to SciPy and python-control directly::
+handed to SciPy and python-control directly:
+
+.. code-block:: python
 
     from scipy.integrate import solve_ivp
     import control as ct

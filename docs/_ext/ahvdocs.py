@@ -219,9 +219,39 @@ def _directive(obj) -> str:
     if isinstance(obj, type):
         return ("autoexception" if issubclass(obj, BaseException)
                 else "autoclass")
-    if inspect.isfunction(obj) or inspect.isbuiltin(obj):
+    # functions, also behind functools.cache / lru_cache (not data)
+    if (inspect.isfunction(inspect.unwrap(obj)) or inspect.isbuiltin(obj)
+            or inspect.isfunction(getattr(obj, "__wrapped__", None))):
         return "autofunction"
     return "autodata"
+
+
+#: A constant's value is shown on its line (``NAME = value``) up to this
+#: many characters; a longer one as a literal block under its description.
+INLINE_VALUE = 120
+
+
+def _data_value(obj) -> str:
+    """Options and content of an ``autodata`` directive: the value on the
+    signature line when short; else ``:no-value:`` and the value as a
+    literal block (a multi-line string as the text it is, a mapping or
+    sequence pretty-printed); no value at all where the repr depends on
+    the machine or the run (paths, addresses of objects)."""
+    if isinstance(obj, Path) or (" at 0x" in repr(obj)):
+        return "   :no-value:\n"
+    if isinstance(obj, str) and "\n" in obj:
+        text = obj
+    else:
+        if len(repr(obj)) <= INLINE_VALUE:
+            return ""
+        import pprint
+        from types import MappingProxyType
+        value = dict(obj) if isinstance(obj, MappingProxyType) else obj
+        text = pprint.pformat(value, width=72, sort_dicts=False)
+        if isinstance(obj, MappingProxyType):
+            text = f"mappingproxy({text})"
+    return ("   :no-value:\n\n   Value::\n\n"
+            + textwrap.indent(text, "       ") + "\n")
 
 
 def module_page(modname: str) -> str:
@@ -262,6 +292,8 @@ def module_page(modname: str) -> str:
             opts = "   :members:\n"
             if obj.__bases__ != (object,):      # no "Bases: object"
                 opts += "   :show-inheritance:\n"
+        elif d == "autodata":
+            opts = _data_value(obj)
         out.append(f".. {d}:: {n}\n{opts}" + _example_file(full, n, obj))
     return "\n".join(out)
 
