@@ -44,6 +44,7 @@ release = version = ahvctl.__version__
 extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
+    "sphinx.ext.intersphinx",
     "sphinx.ext.mathjax",
     "sphinx.ext.viewcode",
     "numpydoc",
@@ -58,8 +59,8 @@ extensions = [
 source_suffix = {".rst": "restructuredtext", ".md": "myst-nb"}
 # api/examples: reST examples included by the API pages (and run as
 # doctests by tests/test_doctests.py), not pages of their own
-exclude_patterns = ["_build", "_ext", "figures", "conf.py", "api/examples",
-                    "**/.ipynb_checkpoints"]
+exclude_patterns = ["_build", "_ext", "_intersphinx", "figures", "conf.py",
+                    "api/examples", "**/.ipynb_checkpoints"]
 templates_path = ["_templates"]
 root_doc = "index"
 
@@ -87,6 +88,31 @@ numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
 add_module_names = False
 python_display_short_literal_types = True
+
+# --- intersphinx ----------------------------------------------------------
+# Links to the documentation of the packages ahvctl builds on.  The build
+# machines have no network, so the inventories (objects.inv) are read from
+# docs/_intersphinx/<name>.inv, shipped in the repository; a project whose
+# file is not there is left out of the mapping (its names then show as
+# code without a link, and the build stays free of warnings).  Shipped:
+# Python 3.11 and SciPy 1.10.1 (from Debian's python3.11-doc and
+# python-scipy-doc packages; the links point to those versions' pages).
+# ``python docs/_intersphinx/update.py``, run where the network is
+# reachable, downloads every inventory below, python-control, NumPy and
+# Matplotlib included.
+INTERSPHINX = {
+    "python": "https://docs.python.org/3.11/",
+    "numpy": "https://numpy.org/doc/stable/",
+    "scipy": "https://docs.scipy.org/doc/scipy-1.10.1/",
+    "matplotlib": "https://matplotlib.org/stable/",
+    "control": "https://python-control.readthedocs.io/en/0.10.2/",
+}
+intersphinx_mapping = {
+    name: (url, str(DOCS / "_intersphinx" / f"{name}.inv"))
+    for name, url in INTERSPHINX.items()
+    if (DOCS / "_intersphinx" / f"{name}.inv").is_file()}
+intersphinx_timeout = 5
+intersphinx_disabled_reftypes = ["std:doc"]
 
 # --- math -----------------------------------------------------------------
 mathjax_path = "mathjax/tex-chtml.js"   # served from the site, no CDN

@@ -168,6 +168,12 @@ class Fault:
         ramp, a value out of range, a time or ramp that is negative or not
         finite.
 
+    See Also
+    --------
+    ahvctl.FAULT_KINDS : The kinds, with what their value means.
+    ahvctl.LoopSpec : ``faults=`` of a loop.
+    ahvctl.simulate : Runs a loop with faults (``faults=[...]``).
+
     Examples
     --------
     Half the elevator's effectiveness from t = 1 s; the text form is the

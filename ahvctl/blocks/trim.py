@@ -90,6 +90,12 @@ def trim(V: float = CRUISE["V"], h: float = CRUISE["h"],
         (:data:`~ahvctl.constants.ENVELOPE`), if the root finder fails, or if
         the solution leaves the envelope (alpha or beta out of range).
 
+    See Also
+    --------
+    ahvctl.Trim : The result.
+    ahvctl.open_loop_linearization : The plant linearised at a trim.
+    ahvctl.simulate : Runs the closed loop from the nominal trim.
+
     Examples
     --------
     The paper's cruise point, Mach 15 at 110,000 ft:

@@ -339,6 +339,14 @@ def closed_loop(controller="ndobc", perturbations=None, *,
         type, a controller block without the outputs ``delta_e, beta_c``,
         a sample time (use :func:`sampled_loop`).
 
+    See Also
+    --------
+    ahvctl.simulate : Runs the loop from trim.
+    ahvctl.LoopSpec : The loop's settings, described once.
+    ahvctl.sampled_loop : The same loop with a digital controller and
+        observer (sample time, zero-order hold).
+    ahvctl.scheduled : Evaluate each block once per call (any loop).
+
     Examples
     --------
     The paper's loop: the plant's 7 states and the NDO's 18, the commands

@@ -147,6 +147,15 @@ def simulate(controller="ndobc", *, spec: LoopSpec | None = None,
     ahvctl.tools.lie.SingularDecouplingError
         If A(x) becomes singular (the message gives time and state).
 
+    See Also
+    --------
+    ahvctl.closed_loop : The loop this runs, built from the same settings.
+    ahvctl.LoopSpec : The loop's settings, described once.
+    ahvctl.run_scenario : One of the paper's studies (commands,
+        disturbances, horizon as data).
+    ahvctl.simulate_batch : Many perturbed plants at once, each run bit for
+        bit the one this gives.
+
     Examples
     --------
     Two seconds of the paper's NDOBC loop from the Mach 15 trim, with the

@@ -109,6 +109,12 @@ class LoopSpec:
         An unknown name, a setting of the wrong type, or settings that do
         not go together (a discrete observer without a sample time).
 
+    See Also
+    --------
+    ahvctl.closed_loop : Builds the loop a spec describes.
+    ahvctl.simulate : Runs it (``spec=``, or the fields as keywords).
+    ahvctl.simulate_batch : Runs it over many perturbed plants.
+
     Examples
     --------
     The loop described once; every engine takes it as ``spec=``:

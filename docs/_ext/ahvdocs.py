@@ -9,13 +9,20 @@ At ``builder-inited`` it writes, into the source tree (all git-ignored):
   git) groups the pages, so a new module that is not added there fails the
   ``-W`` build ("document isn't included in any toctree");
 * ``api/generated/ahvctl.rst``: every name of ``ahvctl.__all__`` with its
-  home module;
+  home module, and ``api/generated/ahvctl.<name>.rst``: a page for each
+  function and class of it, documented as ``ahvctl.<name>`` (its home
+  module's page lists it and links there; references by the home
+  module's path resolve to it, :func:`resolve_home_names`);
 * ``gallery/notebooks/*.py``: copies of ``examples/notebooks/*.py`` (myst-nb
   reads and executes them as jupytext percent-format notebooks);
 * ``gallery/examples/<script>.md``: a page per ``examples/*.py`` with the
   script's docstring as its narrative, the figures, the printed output (for
   the scripts of ``FAST_EXAMPLES``, run here) and the source;
-* ``gallery/_cards.md``: the gallery's cards, included by ``gallery/index.md``.
+* ``gallery/_cards_*.md``: the gallery's cards, included by
+  ``gallery/index.md``.
+
+The directive ``ahvctl-modules`` (``api/index.rst``) lists modules with the
+first line of their docstrings and puts their pages in a hidden toctree.
 
 Files are rewritten only when their content changes, so an incremental
 build re-reads only what changed.  The fast examples are run once per
@@ -26,6 +33,7 @@ content of the script and of the ``ahvctl`` package (cached under
 from __future__ import annotations
 
 import ast
+import functools
 import hashlib
 import importlib
 import inspect
@@ -44,6 +52,7 @@ from sphinx.errors import ExtensionError
 from sphinx.pycode import ModuleAnalyzer
 from sphinx.transforms.post_transforms import SphinxPostTransform
 from sphinx.util import logging
+from sphinx.util.docutils import SphinxDirective
 
 logger = logging.getLogger(__name__)
 
@@ -132,6 +141,7 @@ def _prune(folder: Path, keep: set[str]) -> None:
 # --------------------------------------------------------------------------
 # API pages
 # --------------------------------------------------------------------------
+@functools.cache
 def public_modules() -> list[str]:
     """Dotted names (below ``ahvctl``) of the public modules and packages."""
     out = []
@@ -150,6 +160,7 @@ def _module_file(modname: str) -> Path:
     return path / "__init__.py" if path.is_dir() else path.with_suffix(".py")
 
 
+@functools.cache
 def _definition_lines(path: Path) -> dict[str, int]:
     """Top-level names a module defines (def, class, assignment): line."""
     names: dict[str, int] = {}
@@ -180,9 +191,11 @@ def _home(name: str, obj, default: str) -> str:
 
 
 def _module_summary(modname: str) -> str:
-    """First line of a module's docstring."""
-    doc = ast.get_docstring(ast.parse(_module_file(modname).read_text()))
-    return (doc or "").strip().splitlines()[0] if doc else ""
+    """First paragraph of a module's docstring, on one line (the summary,
+    which may wrap)."""
+    path = PACKAGE / "__init__.py" if not modname else _module_file(modname)
+    doc = ast.get_docstring(ast.parse(path.read_text())) or ""
+    return " ".join(re.split(r"\n\s*\n", doc.strip())[0].split())
 
 
 def _title(text: str) -> str:
@@ -254,6 +267,44 @@ def _data_value(obj) -> str:
             + textwrap.indent(text, "       ") + "\n")
 
 
+@functools.cache
+def top_level_pages() -> dict[str, str]:
+    """The functions and classes of ``ahvctl.__all__``, each documented on
+    a page of its own: name -> page (docname below ``api/generated``).
+    Names equal but for case (``Trim``, ``trim``) would be one file on a
+    case-insensitive file system: the class's page gets ``-class``."""
+    import ahvctl
+    names = [n for n in ahvctl.__all__
+             if _directive(getattr(ahvctl, n)) != "autodata"]
+    lower = [n.lower() for n in names]
+    return {n: (f"ahvctl.{n}-class" if lower.count(n.lower()) > 1
+                and isinstance(getattr(ahvctl, n), type) else f"ahvctl.{n}")
+            for n in names}
+
+
+def _top_level_alias(obj) -> str | None:
+    """``ahvctl.<name>`` if ``obj`` has a page of its own, else None."""
+    import ahvctl
+    for n in top_level_pages():
+        if getattr(ahvctl, n) is obj:
+            return f"ahvctl.{n}"
+    return None
+
+
+def _autodoc(name: str, obj) -> str:
+    """The autodoc directive documenting ``obj`` under ``name`` (in the
+    current module)."""
+    d = _directive(obj)
+    opts = ""
+    if d in ("autoclass", "autoexception"):
+        opts = "   :members:\n"
+        if obj.__bases__ != (object,):      # no "Bases: object"
+            opts += "   :show-inheritance:\n"
+    elif d == "autodata":
+        opts = _data_value(obj)
+    return f".. {d}:: {name}\n{opts}"
+
+
 def module_page(modname: str) -> str:
     full = f"ahvctl.{modname}"
     mod = importlib.import_module(full)
@@ -270,13 +321,19 @@ def module_page(modname: str) -> str:
     order = _definition_lines(_module_file(modname))
     own = sorted((n for n in exported if n in order), key=order.get)
     reexported = [n for n in exported if n not in order]
+    alias = {n: _top_level_alias(getattr(mod, n)) for n in own}
     out = [_title(full), f".. automodule:: {full}\n",
            f".. currentmodule:: {full}\n"]
     if own:
         out.append(".. rubric:: Contents\n")
         out.append(_summary_table(
-            [(f":obj:`{n}`", _summary(getattr(mod, n), full, n))
-             for n in own]))
+            [(f":obj:`~{alias[n]}`" if alias[n] else f":obj:`{n}`",
+              _summary(getattr(mod, n), full, n)) for n in own]))
+    paged = [n for n in own if alias[n]]
+    if paged:
+        out.append("Documented on pages of their own, as ``import ahvctl`` "
+                   "gives them: " + ", ".join(
+                       f":obj:`{alias[n]}`" for n in paged) + ".\n")
     if reexported:
         links = []
         for n in reexported:
@@ -285,17 +342,24 @@ def module_page(modname: str) -> str:
         out.append("Also importable from here, documented where they are "
                    "defined: " + ", ".join(links) + ".\n")
     for n in own:
+        if alias[n]:
+            continue
         obj = getattr(mod, n)
-        d = _directive(obj)
-        opts = ""
-        if d in ("autoclass", "autoexception"):
-            opts = "   :members:\n"
-            if obj.__bases__ != (object,):      # no "Bases: object"
-                opts += "   :show-inheritance:\n"
-        elif d == "autodata":
-            opts = _data_value(obj)
-        out.append(f".. {d}:: {n}\n{opts}" + _example_file(full, n, obj))
+        out.append(_autodoc(n, obj) + _example_file(full, n, obj))
     return "\n".join(out)
+
+
+def object_page(name: str) -> str:
+    """The page of ``ahvctl.<name>``: its documentation, where it is
+    defined, its examples."""
+    import ahvctl
+    obj = getattr(ahvctl, name)
+    home = _home(name, obj, "ahvctl")
+    return "\n".join([
+        _title(f"ahvctl.{name}"), ".. currentmodule:: ahvctl\n",
+        _autodoc(name, obj) + _example_file("ahvctl", name, obj),
+        f"Defined in :mod:`{home}` (also importable as "
+        f"``{home}.{name}``).\n"])
 
 
 def _example_file(full: str, name: str, obj) -> str:
@@ -314,6 +378,7 @@ def _example_file(full: str, name: str, obj) -> str:
 
 def package_page() -> str:
     import ahvctl
+    pages = top_level_pages()
     by_home: dict[str, list[str]] = {}
     for name in ahvctl.__all__:
         home = _home(name, getattr(ahvctl, name), "ahvctl")
@@ -322,12 +387,16 @@ def package_page() -> str:
            ".. automodule:: ahvctl\n",
            "Top-level names\n---------------\n",
            "``import ahvctl`` gives the names below (``ahvctl.__all__``), "
-           "by the module that defines and documents them.\n"]
+           "by the module that defines them.  Each function and class has "
+           "a page of its own; the constants are documented with their "
+           "module.\n"]
     for home in sorted(by_home):
         out.append(f".. rubric:: :mod:`{home}`\n")
         out.append(_summary_table(
-            [(f":obj:`~{home}.{n}`",
+            [(f":obj:`~ahvctl.{n}`" if n in pages else f":obj:`~{home}.{n}`",
               _summary(getattr(ahvctl, n), home, n)) for n in by_home[home]]))
+    out.append(".. toctree::\n   :hidden:\n\n" + "\n".join(
+        f"   ahvctl.{n} <{page}>" for n, page in pages.items()) + "\n")
     return "\n".join(out)
 
 
@@ -338,7 +407,95 @@ def write_api() -> None:
     for m in public_modules():
         names.add(f"ahvctl.{m}.rst")
         _write(gen / f"ahvctl.{m}.rst", module_page(m))
+    for n, page in top_level_pages().items():
+        names.add(f"{page}.rst")
+        _write(gen / f"{page}.rst", object_page(n))
     _prune(gen, names)
+
+
+def _import_path(dotted: str):
+    """The object at a dotted path (module, then attributes), or None."""
+    parts = dotted.split(".")
+    for k in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:k]))
+        except ImportError:
+            continue
+        try:
+            for attr in parts[k:]:
+                obj = getattr(obj, attr)
+        except AttributeError:
+            return None
+        return obj
+    return None
+
+
+@functools.cache
+def _page_homes() -> dict[str, str]:
+    """docname of each page ``ahvctl.<name>`` -> home module of <name>."""
+    import ahvctl
+    return {f"api/generated/{page}": _home(n, getattr(ahvctl, n), "ahvctl")
+            for n, page in top_level_pages().items()}
+
+
+def _documented_names(obj, path: list[str]) -> list[str]:
+    """Where ``obj`` (found at the dotted ``path``) may be documented: its
+    page under ``import ahvctl``'s name, its home module."""
+    out = []
+    alias = _top_level_alias(obj)
+    if alias:
+        out.append(alias)
+    mod, qual = getattr(obj, "__module__", None), getattr(
+        obj, "__qualname__", None)
+    if (isinstance(mod, str) and mod.startswith("ahvctl") and qual
+            and (isinstance(obj, type) or callable(obj))):
+        out.append(f"{mod}.{qual}")
+    else:                                   # data: the module defining it
+        home = _home(path[-1], obj, "")
+        if home:
+            out.append(f"{home}.{path[-1]}")
+    return out
+
+
+def resolve_home_names(app, env, node, contnode):
+    """A reference to an ``ahvctl`` object by a path other than the one it
+    is documented under resolves to its documentation: by its home
+    module's path (``ahvctl.sim.simulate.simulate``, ``closed_loop``
+    inside ``ahvctl.sim.loop``, ``ahvctl.sim.spec.LoopSpec.replace``) to
+    its page as ``import ahvctl`` gives it; by a package's re-export
+    (``ahvctl.model.perturbation_dict``, ``ahvctl.PERTURBATION_NAMES``) to
+    the module that defines it."""
+    if node.get("refdomain") != "py" or not node.get("reftarget"):
+        return None
+    target = node["reftarget"].lstrip(".~")
+    mod, cls = node.get("py:module"), node.get("py:class")
+    # on the page of ahvctl.<name> (current module ahvctl), a relative
+    # name is one of the home module of <name>
+    home = _page_homes().get(node.get("refdoc"))
+    candidates = [target]
+    for m in filter(None, (mod, home)):
+        if cls:
+            candidates.append(f"{m}.{cls}.{target}")
+        candidates.append(f"{m}.{target}")
+    candidates.append(f"ahvctl.{target}")     # simulate(): ahvctl.simulate
+    domain = env.get_domain("py")
+    known = domain.objects
+    for cand in candidates:
+        if not cand.startswith("ahvctl."):
+            continue
+        parts = cand.split(".")
+        # the first object along the path documented under another name
+        for k in range(2, len(parts) + 1):
+            obj = _import_path(".".join(parts[:k]))
+            if obj is None:
+                break
+            for name in _documented_names(obj, parts[:k]):
+                new = ".".join([name] + parts[k:])
+                if new != target and new in known:
+                    return domain.resolve_xref(
+                        env, node["refdoc"], app.builder, node["reftype"],
+                        new, node, contnode)
+    return None
 
 
 # --------------------------------------------------------------------------
@@ -600,7 +757,31 @@ def notebooks_outdated(app, env, added, changed, removed) -> list[str]:
     return [d for d in env.found_docs if d.startswith("gallery/notebooks/")]
 
 
+class ModuleTable(SphinxDirective):
+    """``.. ahvctl-modules::`` with one module a line (``ahvctl.tools.lie``):
+    a table of the modules, each linked with the first line of its
+    docstring, and a hidden toctree of their pages (api/generated)."""
+
+    has_content = True
+
+    def run(self):
+        names = [ln.strip() for ln in self.content if ln.strip()]
+        rows = []
+        for full in names:
+            mod = full.removeprefix("ahvctl").removeprefix(".")
+            if mod and not _module_file(mod).exists():
+                raise self.error(f"ahvctl-modules: no module {full}")
+            rows.append((f":mod:`{full}`", _module_summary(mod)))
+        text = (_summary_table(rows) + "\n.. toctree::\n   :hidden:\n\n"
+                + "\n".join(f"   {n} <generated/{n}>" for n in names)
+                + "\n")
+        return self.parse_text_to_nodes(text)
+
+
 def builder_inited(app) -> None:
+    for cached in (public_modules, _definition_lines, top_level_pages,
+                   _page_homes):
+        cached.cache_clear()        # a new build reads the package afresh
     write_api()
     write_gallery(app)
 
@@ -608,7 +789,9 @@ def builder_inited(app) -> None:
 def setup(app):
     app.connect("builder-inited", builder_inited)
     app.add_post_transform(FolderLinks)
+    app.add_directive("ahvctl-modules", ModuleTable)
     app.connect("env-get-outdated", notebooks_outdated)
+    app.connect("missing-reference", resolve_home_names)
     # before numpydoc (priority 500) reformats the lines
     app.connect("autodoc-process-docstring", drop_type_docstring,
                 priority=400)
