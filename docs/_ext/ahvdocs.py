@@ -21,8 +21,10 @@ At ``builder-inited`` it writes, into the source tree (all git-ignored):
 * ``gallery/_cards_*.md``: the gallery's cards, included by
   ``gallery/index.md``.
 
-The directive ``ahvctl-modules`` (``api/index.rst``) lists modules with the
-first line of their docstrings and puts their pages in a hidden toctree.
+Directives: ``ahvctl-modules`` (``api/index.rst``) lists modules with the
+summaries of their docstrings and puts their pages in a hidden toctree;
+``ahvctl-signals`` (``conventions.md``) makes the tables of signals, units
+and orders from :mod:`ahvctl.constants`.
 
 Files are rewritten only when their content changes, so an incremental
 build re-reads only what changed.  The fast examples are run once per
@@ -47,6 +49,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from docutils import nodes
 from sphinx import addnodes
 from sphinx.errors import ExtensionError
 from sphinx.pycode import ModuleAnalyzer
@@ -778,6 +781,125 @@ class ModuleTable(SphinxDirective):
         return self.parse_text_to_nodes(text)
 
 
+def _rate_unit(unit: str) -> str:
+    """The unit of a derivative: ft -> ft/s, ft/s -> ft/s², 1/s -> 1/s²."""
+    return unit + "²" if unit.endswith("/s") else unit + "/s"
+
+
+def signal_rows(kind: str) -> tuple[list[str], list[tuple[str, ...]]]:
+    """Header and generated columns of a conventions table, from
+    :mod:`ahvctl.constants`: (header, [(name, column, ...), ...])."""
+    from ahvctl import constants as c
+    from ahvctl.model.equations import C_MA_NOMINAL
+    if kind == "states":
+        return (["#", "name", "unit"],
+                [(str(i), n, c.STATE_UNITS[n])
+                 for i, n in enumerate(c.STATE_NAMES)])
+    if kind == "inputs":
+        return (["#", "name", "unit"],
+                [(str(i), n, c.INPUT_UNITS[n])
+                 for i, n in enumerate(c.INPUT_NAMES)])
+    if kind == "commands":
+        return (["#", "name", "unit"],
+                [(str(i), n, c.STATE_UNITS[n.removeprefix("yr_")])
+                 for i, n in enumerate(c.COMMAND_NAMES)])
+    if kind == "disturbances":
+        return (["#", "name", "unit", "added to"],
+                [(str(i), n, _rate_unit(c.STATE_UNITS[x]), f"{x}'")
+                 for i, (n, x) in enumerate(zip(c.DISTURBANCE_NAMES,
+                                                c.XBAR_NAMES))])
+    if kind == "perturbations":
+        nominal = dict(c.NOMINAL, C_Malpha=C_MA_NOMINAL)
+        scaled = {"D_m": "m", "D_I": "I_yy", "D_S": "S", "D_cbar": "cbar",
+                  "D_rho": "rho", "D_ce": "c_e", "D_CMa": "C_Malpha"}
+        return (["#", "name", "scales", "nominal value"],
+                [(str(i), n, scaled[n], f"{nominal[scaled[n]]:g}")
+                 for i, n in enumerate(c.PERTURBATION_NAMES)])
+    if kind == "observer":
+        return (["channel", "observes", "unit", "estimate of w",
+                 "estimate of the state", "estimate of w'"],
+                [(str(i + 1), x, _rate_unit(c.STATE_UNITS[x]), w, xh, wd)
+                 for i, (x, w, xh, wd) in enumerate(zip(
+                     c.XBAR_NAMES, c.W_HAT, c.XBAR_HAT, c.W_DOT_HAT))])
+    if kind == "outputs":
+        from ahvctl.sim.prepare import HEAD_OUTPUTS
+        units = dict(c.STATE_UNITS, **c.INPUT_UNITS)
+        out = []
+        for i, n in enumerate(HEAD_OUTPUTS):
+            base = n.removesuffix("_cmd")
+            if n in c.W_HAT:
+                unit = _rate_unit(c.STATE_UNITS[
+                    c.XBAR_NAMES[c.W_HAT.index(n)]])
+            else:
+                unit = units[base]
+            out.append((str(i), n, unit))
+        return ["#", "name", "unit"], out
+    raise ValueError(f"unknown table {kind!r}")
+
+
+def _table(head: list, body: list[list]) -> nodes.table:
+    """A docutils table: a header row and body rows of inline nodes."""
+    table = nodes.table(classes=["ahv-signals"])
+    group = nodes.tgroup(cols=len(head))
+    table += group
+    for _ in head:
+        group += nodes.colspec(colwidth=1)
+
+    def row(cells):
+        r = nodes.row()
+        for cell in cells:
+            entry = nodes.entry()
+            entry += nodes.paragraph("", "", cell)
+            r += entry
+        return r
+
+    thead = nodes.thead()
+    thead += row(head)
+    tbody = nodes.tbody()
+    for cells in body:
+        tbody += row(cells)
+    group += thead
+    group += tbody
+    return table
+
+
+class SignalTable(SphinxDirective):
+    """``ahvctl-signals KIND`` (states, inputs, commands, disturbances,
+    perturbations, observer, outputs): the table of those signals in the
+    order of :mod:`ahvctl.constants`, names and units read from there.
+    The content gives one ``name: meaning`` line per signal (the first
+    column's names, in order); a name missing, extra or out of order stops
+    the build, so the page cannot drift from the code."""
+
+    required_arguments = 1
+    has_content = True
+
+    def run(self):
+        try:
+            header, rows = signal_rows(self.arguments[0])
+        except ValueError as exc:
+            raise self.error(str(exc)) from None
+        key = 1                             # the column the content names
+        meaning = []
+        for ln in self.content:
+            if ln.strip():
+                name, sep, text = ln.partition(":")
+                if not sep:
+                    raise self.error(f"ahvctl-signals: '{ln}' is not "
+                                     f"'name: meaning'")
+                meaning.append((name.strip(), text.strip()))
+        names = [r[key] for r in rows]
+        if [m[0] for m in meaning] != names:
+            raise self.error(
+                f"ahvctl-signals {self.arguments[0]}: the content names "
+                f"{[m[0] for m in meaning]}, ahvctl.constants has {names}")
+        # docutils nodes, not reST text: the pages are Markdown
+        head = [nodes.Text(h) for h in header + ["meaning"]]
+        body = [[nodes.Text(row[0])] + [nodes.literal(v, v) for v in row[1:]]
+                + [nodes.Text(text)] for row, (_, text) in zip(rows, meaning)]
+        return [_table(head, body)]
+
+
 def builder_inited(app) -> None:
     for cached in (public_modules, _definition_lines, top_level_pages,
                    _page_homes):
@@ -790,6 +912,7 @@ def setup(app):
     app.connect("builder-inited", builder_inited)
     app.add_post_transform(FolderLinks)
     app.add_directive("ahvctl-modules", ModuleTable)
+    app.add_directive("ahvctl-signals", SignalTable)
     app.connect("env-get-outdated", notebooks_outdated)
     app.connect("missing-reference", resolve_home_names)
     # before numpydoc (priority 500) reformats the lines
