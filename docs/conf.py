@@ -59,8 +59,12 @@ extensions = [
 source_suffix = {".rst": "restructuredtext", ".md": "myst-nb"}
 # api/examples: reST examples included by the API pages (and run as
 # doctests by tests/test_doctests.py), not pages of their own
+# gallery/_cards_*.md: included by gallery/index.md (as pages of their own
+# they had no title and showed in the search as "<no title>");
+# gallery/ipynb: the lessons as .ipynb files, for download only
 exclude_patterns = ["_build", "_ext", "_intersphinx", "figures", "conf.py",
-                    "api/examples", "**/.ipynb_checkpoints"]
+                    "api/examples", "gallery/_cards_*.md", "gallery/ipynb",
+                    "**/.ipynb_checkpoints"]
 templates_path = ["_templates"]
 root_doc = "index"
 
@@ -128,11 +132,11 @@ html_theme_options = {
     "header_links_before_dropdown": 9,
     "show_toc_level": 2,
     "navigation_with_keys": False,
-    # the example pages show wide printed output and source: no right
-    # sidebar there (their three sections need no table of contents)
+    # the example and lesson pages show wide printed output and source: no
+    # right sidebar there (their few sections need no table of contents)
     "secondary_sidebar_items": {
         "*": ["page-toc"], "api/**": ["page-toc"],
-        "gallery/index": ["page-toc"], "gallery/notebooks/*": ["page-toc"],
+        "gallery/index": ["page-toc"], "gallery/notebooks/*": [],
         "gallery/examples/*": []},
     "footer_start": ["copyright"],
     "footer_end": ["sphinx-version"],

@@ -37,3 +37,5 @@ def test_notebook_runs(path, monkeypatch):
                for o in c.get("outputs", [])]
     assert not [o for o in outputs if o.get("output_type") == "error"]
     assert any(o.get("output_type") == "stream" for o in outputs)
+    # every lesson draws at least one figure (shown inline on its page)
+    assert any("image/png" in o.get("data", {}) for o in outputs)

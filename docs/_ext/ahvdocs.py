@@ -19,7 +19,9 @@ At ``builder-inited`` it writes, into the source tree (all git-ignored):
   script's docstring as its narrative, the figures, the printed output (for
   the scripts of ``FAST_EXAMPLES``, run here) and the source;
 * ``gallery/_cards_*.md``: the gallery's cards, included by
-  ``gallery/index.md``.
+  ``gallery/index.md`` (not pages of their own: excluded in conf.py);
+* ``gallery/ipynb/*.ipynb``: the lessons as Jupyter notebooks, linked for
+  download from their pages (as the .py files are).
 
 Directives: ``ahvctl-modules`` (``api/index.rst``) lists modules with the
 summaries of their docstrings and puts their pages in a hidden toctree;
@@ -64,6 +66,8 @@ ROOT = DOCS.parent
 PACKAGE = ROOT / "ahvctl"
 EXAMPLES = ROOT / "examples"
 NOTEBOOKS = EXAMPLES / "notebooks"
+# The lessons as .ipynb files, for download (not pages: excluded in conf.py)
+IPYNB = DOCS / "gallery" / "ipynb"
 # Examples of API objects kept as reST files (docs/api/examples/<name>.rst)
 EXAMPLES_RST = DOCS / "api" / "examples"
 
@@ -607,6 +611,9 @@ def _example_page(stem: str, summary: str, narrative: str, run: str,
         out.append("```{code-block} text\n:class: ahv-output\n\n"
                    + output.rstrip() + "\n```\n")
     out.append("## Source\n")
+    out.append(f"{{download}}`Download {stem}.py <../../../examples/"
+               f"{stem}.py>` and run it from the repository root "
+               f"(`python examples/{stem}.py`).\n")
     out.append(f"```{{literalinclude}} ../../../examples/{stem}.py\n"
                f":language: python\n:lines: {_first_code_line(stem)}-\n```\n")
     return "\n".join(out)
@@ -627,6 +634,33 @@ def _first_code_line(stem: str) -> int:
     while line <= len(lines) and not lines[line - 1].strip():
         line += 1
     return line
+
+
+def _with_downloads(path: Path) -> str:
+    """A lesson as the site shows it: the notebook with, after its title
+    cell, the links to download it (the .py from examples/notebooks, the
+    .ipynb written by :func:`_ipynb`)."""
+    text = path.read_text()
+    first = text.index("# %% [markdown]")
+    second = text.find("\n# %%", first + 1)
+    if second < 0:
+        raise ExtensionError(f"{path}: a lesson needs cells after its title")
+    links = (
+        "\n# %% [markdown]\n"
+        f"# Download this lesson: {{download}}`{path.name} "
+        f"<../../../examples/notebooks/{path.name}>` (jupytext percent "
+        "format: opens in Jupyter with the jupytext extension, runs as a "
+        f"script) or {{download}}`{path.stem}.ipynb "
+        f"<../ipynb/{path.stem}.ipynb>` (a Jupyter notebook, without "
+        "outputs).\n")
+    return text[:second] + "\n" + links + text[second:]
+
+
+def _ipynb(path: Path) -> str:
+    """The lesson as a Jupyter notebook (.ipynb, no outputs)."""
+    import jupytext
+    nb = jupytext.read(path, fmt="py:percent")
+    return jupytext.writes(nb, fmt="ipynb")
 
 
 def write_gallery(app) -> None:
@@ -683,10 +717,12 @@ def write_gallery(app) -> None:
     _prune(exdir, keep)
 
     nbdir = gal / "notebooks"
-    nb_keep = set()
+    nb_keep, ipynb_keep = set(), set()
     for p in sorted(NOTEBOOKS.glob("*.py")):
-        _write(nbdir / p.name, p.read_bytes())
+        _write(nbdir / p.name, _with_downloads(p))
         nb_keep.add(p.name)
+        _write(IPYNB / f"{p.stem}.ipynb", _ipynb(p))
+        ipynb_keep.add(f"{p.stem}.ipynb")
         title = next((ln.lstrip("# ").strip() for ln in p.read_text()
                       .splitlines() if ln.startswith("# # ")), p.stem)
         # "Lesson 3 — design your own gains $c_{ik}$": the card shows the
@@ -699,6 +735,7 @@ def write_gallery(app) -> None:
                       None,
                       _plain(title)))
     _prune(nbdir, nb_keep)
+    _prune(IPYNB, ipynb_keep)
 
     def grid(items):
         lines = ["::::{grid} 1 2 2 2\n:gutter: 3\n"]

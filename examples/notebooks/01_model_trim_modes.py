@@ -21,6 +21,8 @@
 # linearise it there with python-control, and name its modes.
 
 # %%
+# %matplotlib inline
+import matplotlib.pyplot as plt
 import numpy as np
 
 import ahvctl
@@ -32,8 +34,9 @@ from ahvctl.model import CONSTANT_NAMES, constants_vector, equations_of_motion
 # with `math` functions and you get the seven derivatives.
 
 # %%
-x = [15060.0, 0.0, 110000.0, 0.03, 0.0, 0.2, 0.0]   # V, gamma, h, alpha, q, beta, beta_dot
-u = [0.0, 0.2]                                      # delta_e [rad], beta_c
+# V, gamma, h, alpha, q, beta, beta_dot
+x = [15060.0, 0.0, 110000.0, 0.03, 0.0, 0.2, 0.0]
+u = [0.0, 0.2]                  # delta_e [rad], beta_c
 c = dict(zip(CONSTANT_NAMES, constants_vector()))
 print([f"{v:.4g}" for v in equations_of_motion(x, u, [0.0] * 6, c)])
 
@@ -62,8 +65,33 @@ print(ahvctl.trim(14500.0, 108000.0).states["alpha"])
 
 # %%
 lin = ahvctl.open_loop_linearization(tp)
-for m in ahvctl.name_modes(lin.A):
-    print(f"{m.name:13s} {m.eigenvalue:.4g}  wn {m.wn:.3g} rad/s  zeta {m.zeta:+.3g}")
+modes = ahvctl.name_modes(lin.A)
+for m in modes:
+    print(f"{m.name:13s} {m.eigenvalue:.4g}  "
+          f"wn {m.wn:.3g} rad/s  zeta {m.zeta:+.3g}")
+
+# %% [markdown]
+# ## The pole map
+# The same eigenvalues in the complex plane. They span four orders of
+# magnitude, so the real axis is linear only near zero (a symmetric-log
+# scale); a pole right of the imaginary axis is unstable.
+
+# %%
+fig, ax = plt.subplots(figsize=(8, 3.5))
+for m in modes:
+    s = m.eigenvalue
+    ax.plot(s.real, s.imag, "x", ms=10, mew=2,
+            color="C3" if s.real > 1e-9 else "C0")
+    if s.imag >= 0:
+        ax.annotate(m.name, (s.real, s.imag), textcoords="offset points",
+                    xytext=(6, 6))
+ax.axvline(0.0, color="k", lw=0.8)
+ax.axhline(0.0, color="k", lw=0.5)
+ax.set_xscale("symlog", linthresh=1e-3)
+ax.set_xlabel("real part [1/s]")
+ax.set_ylabel("imaginary part [rad/s]")
+ax.set_title("Open-loop poles at the Mach 15 trim (red: unstable)")
+fig.tight_layout()
 
 # %% [markdown]
 # The short-period pole at about $+0.71$ rad/s: the airframe is
@@ -73,7 +101,7 @@ for m in ahvctl.name_modes(lin.A):
 
 # %%
 engine = sorted(np.roots([1, 2 * 0.7 * 5, 25]), key=lambda z: z.imag)
-found = sorted([m.eigenvalue for m in ahvctl.name_modes(lin.A) if m.name == "engine"],
+found = sorted([m.eigenvalue for m in modes if m.name == "engine"],
                key=lambda z: z.imag)
 print(engine, found)
 assert np.allclose(engine, found, atol=1e-6)

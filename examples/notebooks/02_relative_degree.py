@@ -20,6 +20,8 @@
 # cancel it at the point where it enters.
 
 # %%
+import textwrap
+
 import sympy as sp
 
 from ahvctl.tools import lie
@@ -49,7 +51,8 @@ print(lie.input_relative_degree(f, g, [x1], [x1, x2]).degrees,
 ird = lie.input_relative_degree(M.f, M.g, M.h, M.x)
 print("input relative degrees of (V, h):", ird.degrees)
 cls = lie.classify_disturbance(M.f, M.g, M.p, M.h, M.x)
-print(cls.kind, "-", cls.reason)
+print(cls.kind)
+print(textwrap.fill(cls.reason, 78))
 
 # %% [markdown]
 # $\rho = (3, 4)$ but the disturbances reach $V$ and $h$ after one
@@ -63,6 +66,8 @@ print(cls.kind, "-", cls.reason)
 # levels takes minutes).
 
 # %%
+# %matplotlib inline
+import matplotlib.pyplot as plt
 import numpy as np
 
 import ahvctl
@@ -74,5 +79,27 @@ T = np.array(compiled().lie_terms(tp.x.tolist(), branch_constants()[0]))
 Lp = T[lie_layout()["Lp"]].reshape(7, 6)
 for k in range(4):                      # z[3 + k] = L_f^k h
     row = Lp[3 + k]
-    print(f"L_p L_f^{k} h: w components "
-          f"{[j + 1 for j in range(6) if abs(row[j]) > 1e-9 * np.abs(row).max()]}")
+    big = np.abs(row) > 1e-9 * np.abs(row).max()
+    print(f"L_p L_f^{k} h: w components {[j + 1 for j in range(6) if big[j]]}")
+
+# %% [markdown]
+# ## Where w enters, as a picture
+# Each row of $L_p$ is one level $L_f^k y$ of the linearising coordinates
+# $z$ (three for $V$, four for $h$); a coloured cell says that component
+# $w_j$ of the disturbance appears in that derivative of the output. Both
+# outputs see $w$ already at their first derivative ($k = 0$), while the
+# input appears only in the last one: the disturbance is mismatched.
+
+# %%
+rows = [f"$L_f^{k} V$" for k in range(3)] + [f"$L_f^{k} h$" for k in range(4)]
+mag = np.abs(Lp) / np.abs(Lp).max(axis=1, keepdims=True)   # per row
+with np.errstate(divide="ignore"):
+    shown = np.log10(np.where(mag > 1e-9, mag, np.nan))
+fig, ax = plt.subplots(figsize=(6.5, 4))
+im = ax.imshow(shown, cmap="viridis", vmin=-9, vmax=0)
+ax.set_xticks(range(6), [f"$w_{j + 1}$" for j in range(6)])
+ax.set_yticks(range(7), [f"$L_p$ of {r}" for r in rows])
+ax.axhline(2.5, color="k", lw=1.5)     # V above, h below
+fig.colorbar(im, ax=ax, label="log10 |entry| / row's largest (blank: 0)")
+ax.set_title("Which disturbance reaches which derivative (at trim)")
+fig.tight_layout()

@@ -43,7 +43,8 @@ u = trim.u + np.array([0.01, 0.05])
 T = np.arange(600) * Ts
 U = np.repeat(np.concatenate([x, u])[:, None], len(T), axis=1)
 
-w_true = -ahvctl.blocks.discrete.known_part(list(x), list(u))[XBAR_NAMES.index("q")]
+F = ahvctl.blocks.discrete.known_part(list(x), list(u))
+w_true = -F[XBAR_NAMES.index("q")]
 estimates = {}
 for method in ("explicit", "implicit"):
     ndo = ahvctl.discrete_observer_system(method, Ts)
@@ -58,7 +59,8 @@ ax.set_xlabel("time [s]")
 ax.set_ylabel("|w_hat5 - w5| (q channel)")
 ax.legend()
 for method, w5 in estimates.items():
-    print(f"{method:8s}: peak-to-peak over the last second {np.ptp(w5[-100:]):.2e}")
+    print(f"{method:8s}: peak-to-peak over the last second "
+          f"{np.ptp(w5[-100:]):.2e}")
 
 # %% [markdown]
 # Forward Euler makes $z_2$ jump by $\pm T_s k_2$ every sample, so the
