@@ -38,8 +38,34 @@ import ahvctl  # noqa: E402
 
 project = "ahvctl"
 author = "the ahvctl developers"
-copyright = "ahvctl developers; the method: Yang, Li, Sun & Guo, IEEE TAES 2013"
+copyright = "ahvctl developers"
 release = version = ahvctl.__version__
+
+
+def _installed(name: str) -> str:
+    """The version of an installed package (as the build imports it)."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+    try:
+        return dist_version(name)
+    except PackageNotFoundError:
+        return "not installed"
+
+
+# The versions that build the site: on the About page (MyST substitutions)
+# and in the footer of every page (html_context, _templates/versions.html).
+import platform  # noqa: E402
+
+import control  # noqa: E402
+
+VERSIONS = {
+    "ahvctl_version": ahvctl.__version__,
+    "control_version": control.__version__,
+    "numpy_version": _installed("numpy"),
+    "scipy_version": _installed("scipy"),
+    "matplotlib_version": _installed("matplotlib"),
+    "python_version": platform.python_version(),
+}
 
 extensions = [
     "sphinx.ext.autodoc",
@@ -62,14 +88,18 @@ source_suffix = {".rst": "restructuredtext", ".md": "myst-nb"}
 # gallery/_cards_*.md: included by gallery/index.md (as pages of their own
 # they had no title and showed in the search as "<no title>");
 # gallery/ipynb: the lessons as .ipynb files, for download only
-exclude_patterns = ["_build", "_ext", "_intersphinx", "figures", "conf.py",
-                    "api/examples", "gallery/_cards_*.md", "gallery/ipynb",
+# screenshots.py: a script (*.py files are read as notebooks here)
+exclude_patterns = ["_build", "_ext", "_intersphinx", "_templates", "figures",
+                    "conf.py", "screenshots.py", "api/examples",
+                    "gallery/_cards_*.md", "gallery/ipynb",
                     "**/.ipynb_checkpoints"]
 templates_path = ["_templates"]
 root_doc = "index"
 
 # --- MyST / myst-nb -------------------------------------------------------
-myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence", "deflist"]
+myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence", "deflist",
+                          "substitution"]
+myst_substitutions = VERSIONS
 myst_heading_anchors = 3
 # The notebooks are jupytext percent-format .py files (copied into
 # docs/gallery/notebooks by the ahvdocs extension).
@@ -138,9 +168,10 @@ html_theme_options = {
         "*": ["page-toc"], "api/**": ["page-toc"],
         "gallery/index": ["page-toc"], "gallery/notebooks/*": [],
         "gallery/examples/*": []},
-    "footer_start": ["copyright"],
+    "footer_start": ["copyright", "versions"],
     "footer_end": ["sphinx-version"],
 }
+html_context = dict(VERSIONS)
 # The narrative pages have no sub-pages: no left sidebar there (more room
 # for their tables); the gallery and the API keep their section navigation.
 html_sidebars = {"*": []}

@@ -652,7 +652,8 @@ def _with_downloads(path: Path) -> str:
         "format: opens in Jupyter with the jupytext extension, runs as a "
         f"script) or {{download}}`{path.stem}.ipynb "
         f"<../ipynb/{path.stem}.ipynb>` (a Jupyter notebook, without "
-        "outputs).\n")
+        "outputs). Equation and figure numbers are those of Yang et al. "
+        "2013 ({ref}`the full reference <paper>`).\n")
     return text[:second] + "\n" + links + text[second:]
 
 
