@@ -148,6 +148,13 @@ intersphinx_mapping = {
 intersphinx_timeout = 5
 intersphinx_disabled_reftypes = ["std:doc"]
 
+# --- copy buttons ---------------------------------------------------------
+# The copy button of a console or doctest block copies the commands alone,
+# without their prompts and output.
+copybutton_prompt_text = r"\$ |>>> |\.\.\. "
+copybutton_prompt_is_regexp = True
+copybutton_only_copy_prompt_lines = True
+
 # --- math -----------------------------------------------------------------
 mathjax_path = "mathjax/tex-chtml.js"   # served from the site, no CDN
 
