@@ -87,3 +87,36 @@ def test_glossary_defines_the_terms():
     heads = [ln for ln in body.group(1).splitlines()
              if ln and not ln.startswith(" ")]
     assert heads == sorted(heads, key=str.lower)
+
+
+def _screenshots():
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(
+        "screenshots", DOCS / "screenshots.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_screenshots_without_a_browser_stop_with_one_line(
+        tmp_path, monkeypatch, capsys):
+    """docs/screenshots.py (not run by the tests: it needs a browser and a
+    built site) says in one line that it has no browser, exit status 2."""
+    mod = _screenshots()
+    (tmp_path / "index.html").write_text("<html></html>")
+    monkeypatch.delenv("AHVCTL_CHROMIUM", raising=False)
+    monkeypatch.setattr(mod.shutil, "which", lambda name: None)
+    monkeypatch.setattr(mod, "_playwright_chromium", lambda: False)
+    assert mod.main(["--site", str(tmp_path), "--out", str(tmp_path / "s"),
+                     "index"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1
+    assert "no headless browser found" in err
+    assert not (tmp_path / "s").exists()
+
+
+def test_screenshots_without_a_site_stop_with_one_line(tmp_path, capsys):
+    mod = _screenshots()
+    assert mod.main(["--site", str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "build it first" in err
