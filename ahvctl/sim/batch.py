@@ -599,7 +599,7 @@ class _SampledRun(_Run):
     def build_sampled(cls, spec, sc, T, dt, resolve_switches):
         from . import fused
         from .loop import sampled_loop
-        from .prepare import sample_signal
+        from .prepare import check_on_grid, sample_signal, stage_times
 
         loop = sampled_loop(spec, backend="numba")
         Ts = loop.sample_time
@@ -612,24 +612,14 @@ class _SampledRun(_Run):
             raise UnsupportedBlockError(
                 f"the batch engine has no kernel for the discrete block(s) "
                 f"{', '.join(map(repr, unknown))} of {loop.name}")
-        for b in sc.breakpoints:        # as simulate_sampled refuses them
-            k = round(float(b) / dt)
-            if abs(k * dt - float(b)) > 1e-9 * max(1.0, abs(float(b))):
-                raise InputError(f"disturbance jump at t = {b:g} s is not "
-                                 f"on the plant's step grid (dt = {dt:g} s)")
+        check_on_grid(sc.breakpoints, dt)   # as simulate_sampled
         tp = trim()
         if spec.actuators is not None:
             check_trim_within(spec.actuators, *tp.u)
         yr = np.ascontiguousarray(sample_signal(sc.command, T, 2,
                                                 "command").T)
-        n = len(T) - 1
-        eps = 1e-9 * dt
-        stage_t = np.empty(3 * n)
-        stage_t[0::3] = T[:-1] + eps
-        stage_t[1::3] = 0.5 * (T[:-1] + T[1:])
-        stage_t[2::3] = T[1:] - eps
-        D = np.zeros((3 * n, 8))
-        D[:, :6] = sample_signal(sc.disturbance, stage_t, 6,
+        D = np.zeros((3 * (len(T) - 1), 8))
+        D[:, :6] = sample_signal(sc.disturbance, stage_times(T, dt), 6,
                                  "disturbance").T
         D[:, 6] = np.repeat(T[:-1], 3)
         D[:, 7] = dt

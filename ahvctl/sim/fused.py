@@ -381,6 +381,24 @@ def _reset_k(t, y, stop, stops, T_in, U, cfg, c_lo, c_hi, gains, weights,
     return 0
 
 
+@_jit_inline
+def _work_arrays(n_u, y0, lag, faults):
+    """The work arrays of both drivers: ``wk`` (see loop_signals_to; its
+    first, the n_u external inputs, also returned), the RK4 stages ``rk``
+    (rows y = y0, H1, H2, K3, K4, stage state, y_new, stage slope) and the
+    pending step ends ``pend`` (times, on-grid and check flags)."""
+    u_ext = np.zeros(n_u)
+    wk = (u_ext, np.empty(7), np.empty(N_LIE), np.zeros(4), np.empty(2),
+          np.empty(7), np.zeros(6), np.zeros(1, dtype=np.int64),
+          np.empty(N_XC), np.empty(N_XC), np.empty(7), lag, np.empty(7),
+          np.empty(2), faults)
+    rk = np.zeros((8, y0.shape[0]))
+    rk[0] = y0
+    pend = (np.empty(64), np.zeros(64, dtype=np.bool_),
+            np.zeros(64, dtype=np.bool_))
+    return wk, u_ext, rk, pend
+
+
 @_jit
 def run_loop_k(T_in, U, t_out, y0, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
                k0, k1, k2, gains, weights, envelope, rtol, act, noise,
@@ -413,16 +431,7 @@ def run_loop_k(T_in, U, t_out, y0, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
     without reference counting) integrates.
     """
     n_sw = (1 if beta_index >= 0 else 0) + jumps.shape[0]
-    nx = y0.shape[0]
-    u_ext = np.empty(U.shape[0])
-    wk = (u_ext, np.empty(7), np.empty(N_LIE), np.zeros(4), np.empty(2),
-          np.empty(7), np.zeros(6), np.zeros(1, dtype=np.int64),
-          np.empty(N_XC), np.empty(N_XC), np.empty(7), lag, np.empty(7),
-          np.empty(2), faults)
-    rk = np.zeros((8, nx))
-    rk[0] = y0
-    pend = (np.empty(64), np.zeros(64, dtype=np.bool_),
-            np.zeros(64, dtype=np.bool_))
+    wk, u_ext, rk, pend = _work_arrays(U.shape[0], y0, lag, faults)
     return _run_loop_impl(
         T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi, k0, k1, k2,
         gains, weights, envelope, rtol, act, noise, noise_ts, bias, stops,
@@ -796,17 +805,8 @@ def run_sampled_k(T, per, yr, D, y0, xd0, held0, cfg, scfg, c_plant_lo,
     (compiled without reference counting) runs the loop.
     """
     n_sw = (1 if beta_index >= 0 else 0) + jumps.shape[0]
-    nx = y0.shape[0]
     nd = xd0.shape[0]
-    u_ext = np.zeros(8)
-    wk = (u_ext, np.empty(7), np.empty(N_LIE), np.zeros(4), np.empty(2),
-          np.empty(7), np.zeros(6), np.zeros(1, dtype=np.int64),
-          np.empty(N_XC), np.empty(N_XC), np.empty(7), lag, np.empty(7),
-          np.empty(2), faults)
-    rk = np.zeros((8, nx))
-    rk[0] = y0
-    pend = (np.empty(64), np.zeros(64, dtype=np.bool_),
-            np.zeros(64, dtype=np.bool_))
+    wk, u_ext, rk, pend = _work_arrays(8, y0, lag, faults)
     sd = np.zeros((2, max(nd, 27)))
     for i in range(nd):
         sd[0, i] = xd0[i]

@@ -27,7 +27,8 @@ __all__ = ["time_grid", "sample_signal", "loop_inputs", "initial_state",
            "plant_state_index", "rk4_switches", "check_step",
            "output_order", "with_estimates", "RK4_REAL_STABILITY",
            "HEAD_OUTPUTS", "JUMP_SHIFT", "JUMP_EPS", "loop_events",
-           "switch_times", "rk4_stops", "input_at"]
+           "switch_times", "rk4_stops", "input_at", "stage_times",
+           "check_on_grid"]
 
 #: With ``resolve_switches``: a disturbance jump at a breakpoint b is placed
 #: at b + JUMP_SHIFT, as a ramp of 2 * JUMP_EPS (well inside the RK4 switch
@@ -125,6 +126,32 @@ def loop_inputs(T: np.ndarray, command, disturbance, breakpoints=(),
     U = np.vstack([sample_signal(command, T_in, 2, "command"),
                    sample_signal(shifted, T_in, 6, "disturbance")])
     return T_in, U, jumps
+
+
+def stage_times(T: np.ndarray, dt: float) -> np.ndarray:
+    """Where the sampled-data simulator samples the disturbance: at the
+    start (+1e-9 dt), middle and end (-1e-9 dt) of each step of the grid
+    T, so that a jump on the grid is taken from the side of the step
+    (3 (len(T) - 1) times, in step order)."""
+    n = len(T) - 1
+    eps = 1e-9 * dt
+    stage_t = np.empty(3 * n)
+    stage_t[0::3] = T[:-1] + eps
+    stage_t[1::3] = 0.5 * (T[:-1] + T[1:])
+    stage_t[2::3] = T[1:] - eps
+    return stage_t
+
+
+def check_on_grid(breakpoints, dt: float) -> None:
+    """Refuse a disturbance jump off the plant's step grid (the
+    sampled-data simulator resolves jumps only at step boundaries)."""
+    for b in breakpoints:
+        k = round(float(b) / dt)
+        if abs(k * dt - float(b)) > 1e-9 * max(1.0, abs(float(b))):
+            raise InputError(f"disturbance jump at t = {b:g} s is not on the "
+                             f"plant's step grid (dt = {dt:g} s); the "
+                             "sampled-data simulator resolves jumps only "
+                             "at step boundaries")
 
 
 def plant_state_index(labels, name: str) -> int | None:

@@ -74,12 +74,14 @@ from ..tools.interconnect import check_internals
 from ..tools.solvers import RK4
 from .loop import SAMPLED_DIAGRAM, SampledLoop, sampled_loop
 from .prepare import (
+    check_on_grid,
     check_step,
     initial_state,
     output_order,
     rk4_stops,
     rk4_switches,
     sample_signal,
+    stage_times,
     switch_times,
     time_grid,
 )
@@ -183,13 +185,7 @@ def simulate_sampled(controller="ndobc", *, spec: LoopSpec | None = None,
     check_step(spec, dt)
     if loop is None:
         loop = sampled_loop(spec, perturbations)
-    for b in breakpoints:
-        k = round(float(b) / dt)
-        if abs(k * dt - float(b)) > 1e-9 * max(1.0, abs(float(b))):
-            raise InputError(f"disturbance jump at t = {b:g} s is not on the "
-                             f"plant's step grid (dt = {dt:g} s); the "
-                             "sampled-data simulator resolves jumps only "
-                             "at step boundaries")
+    check_on_grid(breakpoints, dt)
     per = round(Ts / dt)                  # plant steps per sample
     nominal = trim()
     if spec is not None and spec.actuators is not None:
@@ -210,11 +206,8 @@ def simulate_sampled(controller="ndobc", *, spec: LoopSpec | None = None,
     yr = sample_signal(command, T, 2, "command")
     n = len(T) - 1
     eps = 1e-9 * dt
-    stage_t = np.empty(3 * n)
-    stage_t[0::3] = T[:-1] + eps
-    stage_t[1::3] = 0.5 * (T[:-1] + T[1:])
-    stage_t[2::3] = T[1:] - eps
-    D = sample_signal(disturbance, stage_t, 6, "disturbance").T.reshape(n, 3, 6)
+    D = sample_signal(disturbance, stage_times(T, dt), 6,
+                      "disturbance").T.reshape(n, 3, 6)
     D_grid = sample_signal(disturbance, T, 6, "disturbance")
 
     c_out = list(cont.output_labels)

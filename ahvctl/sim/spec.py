@@ -135,7 +135,7 @@ class LoopSpec:
     >>> ahvctl.LoopSpec(observer="implicit")
     Traceback (most recent call last):
         ...
-    ahvctl.errors.LoopSpecError: observer 'implicit' is a discrete NDO: give sample_time too (without it the loop has the continuous NDO)
+    ahvctl.errors.LoopSpecError: observer 'implicit' is a discrete NDO: ...
     """
 
     controller: object = "ndobc"
