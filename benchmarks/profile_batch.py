@@ -26,7 +26,11 @@ The working set of a run (state, stages, work arrays, constants: a few
 kilobytes) stays in the L1 cache, so memory bandwidth is not a limit;
 the numbers say whether arithmetic or calls and branches are.
 
+With ``--lanes`` it times and samples the lanes (``run_lanes_k``, four
+samples of the Monte Carlo box a call) instead.
+
 Run:  python benchmarks/profile_batch.py [--repeat N] [--runs N] [--no-perf]
+      [--lanes]
 
 Timings vary with the machine and its load; the shares are the numbers
 to compare.
@@ -47,9 +51,12 @@ from collections import Counter
 
 import numpy as np
 
-#: Functions of the fused loop reported by name (the rest: "other").
+#: Functions of the fused loop and of its lanes reported by name (the
+#: rest: "other").
 FUNCTIONS = ("_law_k", "_rk4_advance_k", "_run_loop_impl", "_theta_at_k",
-             "_reset_k", "loop_signals_call", "_spacing_k")
+             "_reset_k", "loop_signals_call", "_spacing_k", "_lanes_impl",
+             "_lie_terms_lanes_k", "_rhs_lanes_k", "_x_calls_lanes_k",
+             "_lanes_law_k", "_ndo_lanes_k")
 
 
 def _capture(scenario="case2", controller="ndobc", t_final=150.0):
@@ -77,6 +84,30 @@ def _run_args(run):
             a["ts"], a["bias"], a["lag"], a["faults"], a["stops"], run.dt,
             run.jumps, run.beta_index, batch._MARGIN, bufs[0][0], bufs[1][0],
             np.zeros(4), np.zeros(len(run.X0)))
+
+
+def _lanes_args(run):
+    """run_lanes_k's arguments for LANES samples of the Monte Carlo box
+    (as _Run._call_lanes)."""
+    from ahvctl.model.codegen import compiled
+    from ahvctl.model.equations import branch_constants
+    from ahvctl.sim import batch
+    from ahvctl.studies.montecarlo import sample_perturbations
+
+    L = compiled().module.LANES
+    consts = [branch_constants(p)
+              for p in sample_perturbations(L, "uniform", 0.25, 0)]
+    lo = np.array([c[0] for c in consts])
+    hi = np.array([c[1] for c in consts])
+    bufs = run._buffers(L, len(run.T))
+    a = run.arrays
+    return (run.T_in, run.U, run.T, run.X0, a["cfg"], lo, hi, a["c_lo"],
+            a["c_hi"], a["k0"], a["k1"], a["k2"], a["gains"], a["weights"],
+            a["envelope"], batch.SINGULAR_RTOL, a["act"], run.noise_table,
+            a["ts"], a["bias"], a["lag"], a["faults"], a["stops"], run.dt,
+            run.jumps, run.beta_index, batch._MARGIN, bufs[0], bufs[1],
+            np.zeros((L, 4)), np.zeros((L, len(run.X0))), L,
+            np.zeros(L, dtype=np.int64))
 
 
 def _median(fn, repeat):
@@ -182,19 +213,27 @@ def _instruction_mix(dispatcher) -> dict:
     return out
 
 
-def _child(runs: int) -> int:
-    """Under perf: write the map of the compiled functions, run the loop."""
+def _child(runs: int, lanes: bool = False) -> int:
+    """Under perf: write the map of the compiled functions, run the loop
+    (``lanes``: run_lanes_k, LANES samples a call)."""
+    import numba
+
     from ahvctl.model.codegen import compiled
 
     m = compiled().module
     run = _capture()
-    m.run_loop_k(*_run_args(run))
+    fn, args = m.run_loop_k, _run_args(run)
+    if lanes:       # as batch._vectorised
+        numba.config.SLP_VECTORIZE = 1
+        fn, args = m.run_lanes_k, _lanes_args(run)
+        runs = max(1, runs // m.LANES)
+    fn(*args)
     with tempfile.TemporaryDirectory() as tmp:
-        rows = _function_map(m.run_loop_k, tmp)
+        rows = _function_map(fn, tmp)
     with open(f"/tmp/perf-{os.getpid()}.map", "w") as f:
         for addr, size, name in rows:
             f.write(f"{addr:x} {size:x} {name}\n")
-    mix = _instruction_mix(m.run_loop_k)
+    mix = _instruction_mix(fn)
     print("instructions in the compiled code (static counts):")
     keys = ("versions", "all", "div", "sqrt", "fp arith", "packed", "call",
             "branch")
@@ -204,11 +243,11 @@ def _child(runs: int) -> int:
             print(f"  {name:<18}" + "".join(f"{mix[name][k]:10d}"
                                              for k in keys))
     for _ in range(runs):
-        m.run_loop_k(*_run_args(run))
+        fn(*args)
     return 0
 
 
-def _perf_profile(runs: int) -> None:
+def _perf_profile(runs: int, lanes: bool = False) -> None:
     if shutil.which("perf") is None:
         print("\nperf is not installed: no profile by function")
         return
@@ -219,8 +258,8 @@ def _perf_profile(runs: int) -> None:
               flush=True)
         rec = subprocess.run(
             ["perf", "record", "-F", "2000", "-o", data, sys.executable,
-             __file__, "--child", str(runs)], env=env, capture_output=True,
-            text=True)
+             __file__, "--child", str(runs)] + (["--lanes"] if lanes else []),
+            env=env, capture_output=True, text=True)
         if rec.returncode != 0:
             print("perf record failed:", rec.stderr.strip()[-400:])
             return
@@ -254,10 +293,13 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=400,
                     help="runs sampled by perf (default 400)")
     ap.add_argument("--no-perf", action="store_true")
+    ap.add_argument("--lanes", action="store_true",
+                    help="the lanes (run_lanes_k: LANES samples of the "
+                    "Monte Carlo box a call) instead of run_loop_k")
     ap.add_argument("--child", type=int, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child is not None:
-        return _child(args.child)
+        return _child(args.child, args.lanes)
 
     import platform
 
@@ -289,8 +331,17 @@ def main(argv=None) -> int:
         muls = len(re.findall(r"(?<!\*)\*(?!\*)", body))
         print(f"generated {fn}: {body.count(chr(10))} lines, {muls} "
               f"multiplications, {divs} divisions by a variable")
+    if args.lanes:
+        import ahvctl.sim.batch as batch
+        la = _lanes_args(run)
+        with batch._vectorised():
+            m.run_lanes_k(*la)
+        t_l = _median(lambda: m.run_lanes_k(*la), args.repeat) / m.LANES
+        print(f"run_lanes_k: {t_l * 1e3:.2f} ms a run ({m.LANES} runs a "
+              f"call; {t_l / evals * 1e9:.0f} ns an evaluation): "
+              f"{t_run / t_l:.2f} times faster than run_loop_k")
     if not args.no_perf:
-        _perf_profile(args.runs)
+        _perf_profile(args.runs, args.lanes)
     return 0
 
 

@@ -40,10 +40,14 @@ CHAIN_START, N_W = _generated.CHAIN_START, _generated.N_W
 RELATIVE_DEGREES = _generated.RELATIVE_DEGREES
 XBAR_INDEX, THRUST_SWITCH = _generated.XBAR_INDEX, _generated.THRUST_SWITCH
 ENVELOPE_INDEX = _generated.ENVELOPE_INDEX
+LANES, x_calls_lanes = _generated.LANES, _generated.x_calls_lanes
+rhs_lanes, lie_terms_lanes = _generated.rhs_lanes, _generated.lie_terms_lanes
 
 
 __all__ = ["plant_rhs_k", "ndo_rhs_k", "control_law_k", "plant_rhs_to",
            "ndo_rhs_to", "control_law_to", "elevator_rhs_to",
+           "ndo_update_to", "law_finish_to", "ndo_update_lanes",
+           "law_finish_lanes",
            "elevator_rate_k", "decoupled_to"]
 
 
@@ -96,19 +100,46 @@ def ndo_rhs_to(s, so, x, ue, k0, k1, k2, c_low, c_high, xc, zero_d, F, out,
     lambda_k L_i^(1/3, 1/2, 1); zero_d six zeros, F (7) a work array."""
     c = c_low if x[5] < THRUST_SWITCH else c_high
     rhs_to(x, ue, zero_d, c, xc, F)
+    ndo_update_to(s, so, x, k0, k1, k2, F, out, oo)
+
+
+@_jit_inline
+def ndo_update_to(s, so, x, k0, k1, k2, F, out, oo):
+    """The observer's part of eq. (15) into out[oo:oo + 18], given its
+    model's right side F = F(x, ue; nominal constants, d = 0)
+    (ndo_rhs_to): ndo_update_lanes for one sample."""
+    ndo_update_lanes(s, so, x, k0, k1, k2, F, out, oo, 1)
+
+
+@_jit_inline
+def ndo_update_lanes(s, so, x, k0, k1, k2, F, out, oo, L):
+    """ndo_update_to for L samples at once (the batch engine's lanes), the
+    arrays lane-minor: entry i of sample k at ``i * L + k`` (the observer
+    state's entry so + i, x's entry j, F's, out's entry oo + i).  Each
+    sample's operations are the one-sample ones, in their order.  ``out``
+    must not overlap ``s`` or ``x``: it holds the powers |e_0|^(2/3)
+    until they are used (all of them first: the maths library's calls
+    in a loop of their own, the arithmetic around them in another, which
+    the compiler vectorises across the samples)."""
     for i in range(6):
         j = XBAR_INDEX[i]
-        z1 = s[so + i]
-        e0 = s[so + 6 + i] - x[j]
-        z2 = s[so + 12 + i]
-        v0 = -k0[i] * copysign(abs(e0) ** (2 / 3), e0) + z1
-        e1 = z1 - v0
-        v1 = -k1[i] * copysign(sqrt(abs(e1)), e1) + z2
-        e2 = z2 - v1
-        out[oo + i] = v1
-        out[oo + 6 + i] = v0 + F[j]
-        sign2 = 1.0 if e2 > 0.0 else (-1.0 if e2 < 0.0 else 0.0)
-        out[oo + 12 + i] = -k2[i] * sign2
+        for k in range(L):
+            e0 = s[(so + 6 + i) * L + k] - x[j * L + k]
+            out[(oo + i) * L + k] = abs(e0) ** (2 / 3)
+    for i in range(6):
+        j = XBAR_INDEX[i]
+        for k in range(L):
+            z1 = s[(so + i) * L + k]
+            e0 = s[(so + 6 + i) * L + k] - x[j * L + k]
+            z2 = s[(so + 12 + i) * L + k]
+            v0 = -k0[i] * copysign(out[(oo + i) * L + k], e0) + z1
+            e1 = z1 - v0
+            v1 = -k1[i] * copysign(sqrt(abs(e1)), e1) + z2
+            e2 = z2 - v1
+            out[(oo + i) * L + k] = v1
+            out[(oo + 6 + i) * L + k] = v0 + F[j * L + k]
+            sign2 = 1.0 if e2 > 0.0 else (-1.0 if e2 < 0.0 else 0.0)
+            out[(oo + 12 + i) * L + k] = -k2[i] * sign2
 
 
 @_jit_noref
@@ -127,16 +158,6 @@ def ndo_rhs_k(s, u, k0, k1, k2, c_low, c_high):
     _ndo_rhs_call(s, u, u[7:9], k0, k1, k2, c_low, c_high, np.empty(N_XC),
                   np.zeros(6), np.empty(7), out)
     return out
-
-
-@_jit_inline
-def _law_r_k(lt, gains, yr, i):
-    """Output i's part of -B - sum_k c_ik (z_k - yr_i [k = 0])."""
-    z = CHAIN_START[i]
-    ri = -lt[LIE_B + i] - gains[z] * (lt[z] - yr[i])
-    for k in range(1, RELATIVE_DEGREES[i]):
-        ri -= gains[z + k] * lt[z + k]
-    return ri
 
 
 @_jit_inline
@@ -162,7 +183,8 @@ def decoupled_to(lt, r1, r2, rtol, res):
 def control_law_to(x, yr, w, wo, gains, weights, c_low, c_high, envelope,
                    rtol, xc, lt, res):
     """Eq. (18) for two outputs into res = [delta_e, beta_c, -, det]
-    (res[0:2] written only when ok, res[3] unless outside the envelope);
+    (res[0:2] the inputs when ok, the right side r_1, r_2 when the
+    decoupling matrix is singular; nothing written outside the envelope);
     returns the status: 0 ok, 1 a state of ENVELOPE_INDEX outside
     ``envelope`` = [lo, hi, lo, hi, ...], 2 singular decoupling matrix
     (``|det| <= rtol *`` the product of the rows' 2-norms, as
@@ -176,16 +198,62 @@ def control_law_to(x, yr, w, wo, gains, weights, c_low, c_high, envelope,
             return 1
     c = c_low if x[5] < THRUST_SWITCH else c_high
     lie_terms_to(x, c, xc, lt)
-    r1 = _law_r_k(lt, gains, yr, 0)
-    r2 = _law_r_k(lt, gains, yr, 1)
+    return law_finish_to(lt, yr, w, wo, gains, weights, rtol, res)
+
+
+@_jit_inline
+def law_finish_to(lt, yr, w, wo, gains, weights, rtol, res):
+    """Eq. (18) from the Lie terms lt at the state (control_law_to, after
+    the envelope check): law_finish_lanes for one sample.  Returns 0, or
+    2 for a singular decoupling matrix."""
+    if law_finish_lanes(lt, yr, w, wo, 1, 0, gains, weights, rtol, res, 1):
+        return 2
+    return 0
+
+
+@_jit_inline
+def law_finish_lanes(lt, yr, w, wo, ws, wl, gains, weights, rtol, res, L):
+    """Eq. (18) from the Lie terms for L samples at once (the batch
+    engine's lanes): lt (N_LIE entries) and res (4) lane-minor, entry i of
+    sample k at ``i * L + k``; yr the commands (the same for all); the
+    disturbance estimate of sample k, entry i, at ``w[(wo + i) * ws + k *
+    wl]``.  res as control_law_to's, but a sample whose decoupling matrix
+    is singular keeps r_1, r_2 (the right side it would invert) in
+    res[0:2].  Returns the singular samples as bits (bit k: sample k).
+    Each sample's operations are the one-sample ones, in their order."""
+    for i in range(2):      # r_i = -B_i - sum_k c_ik (z_k - yr_i [k = 0])
+        z = CHAIN_START[i]
+        for k in range(L):
+            res[i * L + k] = (-lt[(LIE_B + i) * L + k]
+                              - gains[z] * (lt[z * L + k] - yr[i]))
+        for n in range(1, RELATIVE_DEGREES[i]):
+            for k in range(L):
+                res[i * L + k] -= gains[z + n] * lt[(z + n) * L + k]
     for n in range(weights.shape[0]):
         b = LIE_LP + N_W * int(weights[n, 0])
-        lpw = (lt[b] * w[wo] + lt[b + 1] * w[wo + 1] + lt[b + 2] * w[wo + 2]
-               + lt[b + 3] * w[wo + 3] + lt[b + 4] * w[wo + 4]
-               + lt[b + 5] * w[wo + 5])
-        r1 -= weights[n, 1] * lpw
-        r2 -= weights[n, 2] * lpw
-    return decoupled_to(lt, r1, r2, rtol, res)
+        for k in range(L):
+            q = wo * ws + k * wl
+            lpw = (lt[b * L + k] * w[q] + lt[(b + 1) * L + k] * w[q + ws]
+                   + lt[(b + 2) * L + k] * w[q + 2 * ws]
+                   + lt[(b + 3) * L + k] * w[q + 3 * ws]
+                   + lt[(b + 4) * L + k] * w[q + 4 * ws]
+                   + lt[(b + 5) * L + k] * w[q + 5 * ws])
+            res[k] -= weights[n, 1] * lpw
+            res[L + k] -= weights[n, 2] * lpw
+    singular = 0
+    for k in range(L):      # u = A^-1 [r1, r2] (decoupled_to)
+        a11, a12 = lt[LIE_A * L + k], lt[(LIE_A + 1) * L + k]
+        a21, a22 = lt[(LIE_A + 2) * L + k], lt[(LIE_A + 3) * L + k]
+        r1, r2 = res[k], res[L + k]
+        det = a11 * a22 - a12 * a21
+        res[3 * L + k] = det
+        scale = sqrt(a11 * a11 + a12 * a12) * sqrt(a21 * a21 + a22 * a22)
+        if not abs(det) > rtol * scale:
+            singular |= 1 << k
+        else:
+            res[k] = (a22 * r1 - a12 * r2) / det
+            res[L + k] = (a11 * r2 - a21 * r1) / det
+    return singular
 
 
 @_jit_noref
@@ -205,6 +273,8 @@ def control_law_k(x, yr, w_hat, gains, weights, c_low, c_high, envelope, rtol):
     out[2] = _control_law_call(x, yr, w_hat, gains, weights, c_low, c_high,
                                envelope, rtol, np.empty(N_XC),
                                np.empty(N_LIE), out)
+    if out[2] != 0.0:
+        out[0] = out[1] = 0.0
     return out
 
 

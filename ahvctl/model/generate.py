@@ -2,8 +2,9 @@
 
 :func:`generate_source` derives the plant's right side and the controllers'
 Lie derivatives from :func:`ahvctl.model.symbolic_model` and prints them as
-Python, in two flavours from one ``sympy.cse``: plain floats (the reference)
-and float64 arrays (compiled by numba), with the constants that describe
+Python, in three flavours from one ``sympy.cse``: plain floats (the
+reference), float64 arrays (compiled by numba) and float64 arrays holding
+LANES samples at once (the batch engine's lanes), with the constants that describe
 their layout (:func:`layout_source`), followed by the kernels of
 ``ahvctl/blocks/kernels.py``.  :mod:`ahvctl.model.codegen` caches the result.
 """
@@ -126,7 +127,8 @@ def _cse(outputs: tuple) -> tuple[list, list]:
 
 def _function_source(name: str, groups: list[tuple[str, tuple]],
                      outputs: list[sp.Expr], flavor: str = "list",
-                     x_calls: tuple[str, ...] = ()) -> str:
+                     x_calls: tuple[str, ...] = (),
+                     shared: tuple[str, ...] = ()) -> str:
     """Source of one generated function.
 
     ``flavor='list'``: arguments are sequences of floats (unpacked), the
@@ -138,15 +140,21 @@ def _function_source(name: str, groups: list[tuple[str, tuple]],
     alone, e.g. ``sin(gamma)``, printed as in the list flavour) from
     ``xc``, computed once per state by ``x_calls_to`` for every function
     evaluated there; ``<name>_a(...)`` computes them and returns the result
-    in a new array.  Both flavours print the same ``sympy.cse`` output, so
-    they perform the same floating-point operations in the same order
-    (a call's value does not depend on where it is computed).  The
+    in a new array.  ``flavor='lanes'``: ``<name>_lanes(..., xc, out)``,
+    the array flavour for LANES samples at once (see :func:`_lanes_source`;
+    the groups named in ``shared`` are the same for every sample).  All
+    flavours print the same ``sympy.cse`` output, so they perform the same
+    floating-point operations in the same order (a call's value does not
+    depend on where it is computed).  The
     ``_to`` functions are inlined into their callers (numba passes each
     array argument as seven words: the call cost the fused loop ~10 %).
     """
     printer = _Printer({"fully_qualified_modules": False,
                         "standard": "python3"})
     replacements, reduced = _cse(tuple(outputs))
+    if flavor == "lanes":
+        return _lanes_source(name, groups, replacements, reduced, printer,
+                             x_calls, shared)
     args = ", ".join(arg for arg, _ in groups)
     x_arg = groups[0][0]
     lines = []
@@ -181,6 +189,63 @@ def _function_source(name: str, groups: list[tuple[str, tuple]],
     return "\n".join(lines) + "\n"
 
 
+#: Samples a lane kernel evaluates at once (``*_lanes``): four float64
+#: lanes fill the 256-bit vector registers of AVX2.
+LANES = 4
+
+_NAME = re.compile(r"\b[A-Za-z_]\w*\b")
+_XC = re.compile(r"\bxc\[(\d+)\]")
+
+
+def _lane_text(code: str, names: set, lane: int, lanes: int) -> str:
+    """The printed ``code`` of one sample for lane ``lane``: each name of
+    ``names`` suffixed with the lane, ``xc[k]`` read from its lane."""
+    code = _XC.sub(lambda m: f"xc[{int(m.group(1)) * lanes + lane}]", code)
+    return _NAME.sub(lambda m: (f"{m.group(0)}_{lane}"
+                                if m.group(0) in names else m.group(0)),
+                     code)
+
+
+def _lanes_source(name, groups, replacements, reduced, printer, x_calls,
+                  shared, lanes: int = LANES) -> str:
+    """``<name>_lanes(args, xc, out)``: the array flavour of ``name`` for
+    ``lanes`` samples at once.  Every argument but those of ``shared``,
+    and ``xc`` and ``out``, holds its entries lane-minor (entry i of lane
+    k at ``i * lanes + k``: a structure of arrays across the samples);
+    each statement of the one-sample code is printed once a lane, the
+    copies side by side, with the same text (so the same operations in
+    the same order) on the lane's own names.  That is the form LLVM's SLP
+    vectoriser packs into vector instructions: each lane's result equals
+    the one-sample function's bit for bit (no fast-math: packed IEEE
+    arithmetic rounds as scalar arithmetic does)."""
+    args = ", ".join(arg for arg, _ in groups)
+    lines = ["@_jit_inline", f"def {name}_lanes({args}, xc, out):"]
+    own = {str(sym) for arg, syms in groups if arg not in shared
+           for sym in syms} | {str(sym) for sym, _ in replacements}
+
+    def text(expr):
+        code = printer.doprint(expr)
+        for k, call in enumerate(x_calls):
+            code = re.sub(r"(?<![\w.])" + re.escape(call), f"xc[{k}]", code)
+        return code
+    for arg, symbols in groups:
+        for k, sym in enumerate(symbols):
+            if arg in shared:
+                lines.append(f"    {sym} = {arg}[{k}]")
+            else:
+                lines += [f"    {sym}_{j} = {arg}[{k * lanes + j}]"
+                          for j in range(lanes)]
+    for sym, expr in replacements:
+        code = text(expr)
+        lines += [f"    {sym}_{j} = {_lane_text(code, own, j, lanes)}"
+                  for j in range(lanes)]
+    for k, e in enumerate(reduced):
+        code = text(e)
+        lines += [f"    out[{k * lanes + j}] = "
+                  f"{_lane_text(code, own, j, lanes)}" for j in range(lanes)]
+    return "\n".join(lines) + "\n"
+
+
 def _state_calls(functions, x: tuple) -> tuple[str, ...]:
     """The calls of the generated functions whose arguments are states
     (``sin(gamma)``...), printed, in the order of the states."""
@@ -210,6 +275,25 @@ def _x_calls_source(x_calls: tuple[str, ...], x: tuple) -> str:
     lines += [f"    {sym} = x[{k}]" for k, sym in enumerate(x)
               if any(re.search(rf"\b{sym}\b", c) for c in x_calls)]
     lines += [f"    xc[{k}] = {c}" for k, c in enumerate(x_calls)]
+    if not x_calls:
+        lines.append("    pass")
+    return "\n".join(lines) + "\n"
+
+
+def _x_calls_lanes_source(x_calls: tuple[str, ...], x: tuple,
+                          lanes: int = LANES) -> str:
+    """``x_calls_lanes(x, xc)``: x_calls_to for ``lanes`` samples, x and xc
+    lane-minor (as the ``*_lanes`` functions read them)."""
+    used = [(k, str(sym)) for k, sym in enumerate(x)
+            if any(re.search(rf"\b{sym}\b", c) for c in x_calls)]
+    names = {sym for _, sym in used}
+    lines = ["#: Samples of the lane kernels (*_lanes).", f"LANES = {lanes}",
+             "", "", "@_jit_inline", "def x_calls_lanes(x, xc):"]
+    for k, sym in used:
+        lines += [f"    {sym}_{j} = x[{k * lanes + j}]" for j in range(lanes)]
+    for k, c in enumerate(x_calls):
+        lines += [f"    xc[{k * lanes + j}] = {_lane_text(c, names, j, lanes)}"
+                  for j in range(lanes)]
     if not x_calls:
         lines.append("    pass")
     return "\n".join(lines) + "\n"
@@ -264,10 +348,12 @@ def generate_source() -> str:
     x_calls = _state_calls([list(M.F), lie_flat], tuple(M.x))
     parts = [layout_source(degrees, len(DISTURBANCE_NAMES)),
              _x_calls_source(x_calls, tuple(M.x))]
-    for flavor in ("list", "array"):
+    parts.append(_x_calls_lanes_source(x_calls, tuple(M.x)))
+    for flavor in ("list", "array", "lanes"):
+        # lanes: the disturbance is the scenario's, the same for all samples
         parts.append(_function_source(
             "rhs", [("x", M.x), ("u", M.u), ("d", M.d), ("c", M.c)],
-            list(M.F), flavor, x_calls))
+            list(M.F), flavor, x_calls, shared=("d",)))
         parts.append(_function_source(
             "lie_terms", [("x", M.x), ("c", M.c)], lie_flat, flavor,
             x_calls))

@@ -407,6 +407,46 @@ def _surface_rates(delta, r, limits):
 #: Prepared runs, by configuration (per process).
 _RUNS: dict = {}
 
+#: The entries of the fused loop's ``cfg`` the lanes run
+#: (:mod:`ahvctl.sim.lanes`): the continuous NDO and its offset.
+_LANE_CFG = ("CFG_NDO", "CFG_NDO_AT")
+
+
+def lanes_apply(arrays: dict) -> bool:
+    """Whether the lanes (:mod:`ahvctl.sim.lanes`) run a loop of the fused
+    loop's ``arrays``: the continuous loop of eq. (18) with the NDO or
+    none, ideal actuators, exact measurements, no faults -- every entry
+    of ``cfg`` but the NDO's zero, no stops -- unless the environment
+    variable ``AHVCTL_LANES=0`` turns them off (the runs are the same bit
+    for bit either way; tests/test_lanes.py)."""
+    from . import fused
+
+    if os.environ.get("AHVCTL_LANES", "1") == "0":
+        return False
+    cfg = arrays["cfg"].copy()
+    for name in _LANE_CFG:
+        cfg[getattr(fused, name)] = 0
+    return (not cfg.any() and len(arrays["stops"]) == 0
+            and len(arrays["faults"]) == 0)
+
+
+class _vectorised:
+    """numba's SLP vectoriser on while a call compiles the lanes (numba
+    leaves it off by default; it changes no result: without fast-math,
+    packed IEEE arithmetic rounds as scalar arithmetic does)."""
+
+    def __enter__(self):
+        import numba
+
+        self._was = numba.config.SLP_VECTORIZE
+        numba.config.SLP_VECTORIZE = 1
+
+    def __exit__(self, *exc):
+        import numba
+
+        numba.config.SLP_VECTORIZE = self._was
+        return False
+
 
 @dataclass
 class _Run:
@@ -544,6 +584,42 @@ class _Run:
         bufs[0][rows:] = np.nan
         bufs[1][:] = np.nan
 
+    def lanes(self) -> bool:
+        """Whether :func:`ahvctl.sim.lanes.run_lanes_k` runs this loop's
+        samples (see :func:`lanes_apply`)."""
+        return lanes_apply(self.arrays)
+
+    def _call_lanes(self, consts, bufs, progress, fail_y) -> np.ndarray:
+        """LANES runs of the fused loop at once (ahvctl.sim.lanes): the
+        plant constants ``consts`` (a (lo, hi) pair per sample, at most
+        LANES), the results in the leading rows of ``bufs``, ``progress``
+        and ``fail_y``.  Returns each run's status."""
+        a, mod = self.arrays, compiled().module
+        L, n = mod.LANES, len(consts)
+        pad = consts + [consts[0]] * (L - n)        # idle lanes
+        lo = np.array([c[0] for c in pad])
+        hi = np.array([c[1] for c in pad])
+        Y, Uo = bufs[0], bufs[1]
+        if n < L:       # a last, partial group: buffers of LANES rows
+            Y = np.empty((L,) + Y.shape[1:])
+            Uo = np.empty((L,) + Uo.shape[1:])
+        prog, fy = np.zeros((L, 4)), np.zeros((L, len(self.X0)))
+        status = np.zeros(L, dtype=np.int64)
+        with _vectorised():
+            mod.run_lanes_k(
+                self.T_in, self.U, self.T, self.X0, a["cfg"], lo, hi,
+                a["c_lo"], a["c_hi"], a["k0"], a["k1"], a["k2"], a["gains"],
+                a["weights"], a["envelope"], SINGULAR_RTOL, a["act"],
+                self.noise_table, a["ts"], a["bias"], a["lag"], a["faults"],
+                a["stops"], self.dt, self.jumps, self.beta_index, _MARGIN,
+                Y, Uo, prog, fy, n, status)
+        if n < L:
+            bufs[0][:] = Y[:n]
+            bufs[1][:] = Uo[:n]
+        progress[:] = prog[:n]
+        fail_y[:] = fy[:n]
+        return status[:n]
+
     def run(self, P: np.ndarray):
         n, m, nx = len(P), len(self.T), len(self.X0)
         # every row is written when a run is ok, its failure below says
@@ -552,19 +628,34 @@ class _Run:
         status = np.empty(n, dtype=object)
         t_fail = np.full(n, np.nan)
         messages = []
+        progress, fail_y = np.zeros((n, 4)), np.zeros((n, nx))
+        codes, errors = np.full(n, -1, dtype=np.int64), [None] * n
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            for i, row in enumerate(P):
-                lo, hi = (np.array(c) for c in branch_constants(row))
-                progress = np.zeros(4)
-                fail_y = np.zeros(nx)
+            consts = [tuple(np.array(c) for c in branch_constants(row))
+                      for row in P]
+            if self.lanes():    # full groups (a group costs ~3 runs)
+                L = compiled().module.LANES
+                for g in range(0, n - n % L, L):
+                    sl = slice(g, g + L)
+                    try:
+                        codes[sl] = self._call_lanes(
+                            consts[sl], [b[sl] for b in bufs], progress[sl],
+                            fail_y[sl])
+                    except (ArithmeticError, ValueError):
+                        codes[sl] = -1      # one at a time: whose error
+            for i in range(n):
+                lo, hi = consts[i]
                 mine = [b[i] for b in bufs]     # the kernel writes into them
-                try:
-                    code = self._call(lo, hi, mine, progress, fail_y)
-                    error = None
-                except (ArithmeticError, ValueError) as exc:
-                    code, error = 3, exc
-                st, tf, msg = self._outcome(code, error, progress, fail_y)
+                if codes[i] < 0:
+                    progress[i], fail_y[i] = 0.0, 0.0
+                    try:
+                        codes[i] = self._call(lo, hi, mine, progress[i],
+                                              fail_y[i])
+                    except (ArithmeticError, ValueError) as exc:
+                        codes[i], errors[i] = 3, exc
+                st, tf, msg = self._outcome(int(codes[i]), errors[i],
+                                            progress[i], fail_y[i])
                 if st == "ok" and not all(np.all(np.isfinite(b))
                                           for b in mine):
                     bad = ~np.logical_and.reduce(
@@ -573,7 +664,7 @@ class _Run:
                                    float(self.T[np.argmax(bad)]),
                                    "non-finite signal")
                 if st != "ok":
-                    self._blank(mine, int(progress[0]))
+                    self._blank(mine, int(progress[i, 0]))
                 status[i], t_fail[i] = st, tf
                 messages.append(msg)
         return bufs, status.astype(str), t_fail, messages
@@ -711,6 +802,10 @@ class _SampledRun(_Run):
                                   dtype=float),
                    held0=held0, scfg=scfg,
                    sstops=np.ascontiguousarray(sstops, dtype=float))
+
+    def lanes(self) -> bool:
+        """The sampled-data loop runs one sample at a time."""
+        return False
 
     def _buffers(self, n: int, m: int) -> list:
         """Continuous states, inputs (and held commands), discrete states,

@@ -407,6 +407,43 @@ def _theta_at_k(level, sign, n, t, h, H1, H2, K3, K4, y_old, y_new, jumps,
     return lo, hi
 
 
+@_jit_inline
+def _split_k(t, t_new, h, k, dt, rk, last_split, jumps, beta_index, margin):
+    """RK4._switch_points of the step attempted from (t, rk[0]) to (t_new,
+    rk[6]): the first switch it crosses (-1: none; a switch split in the
+    last 10 grid steps is not looked at) and the ends (pa, pb) of the
+    bracket around its crossing, with whether each lies inside the step
+    (a_in, b_in).  Returns (n, pa, pb, a_in, b_in)."""
+    y, H1, H2, K3, K4, y_new = rk[0], rk[1], rk[2], rk[3], rk[4], rk[6]
+    n_sw = (1 if beta_index >= 0 else 0) + jumps.shape[0]
+    chatter = 10
+    best_n = -1
+    best_ta = 0.0
+    best_tb = 0.0
+    for n in range(n_sw):
+        if 0 < k - last_split[n] < chatter:
+            continue
+        g0 = _switch_value_k(n, t, y, jumps, beta_index)
+        g1 = _switch_value_k(n, t_new, y_new, jumps, beta_index)
+        if not (g0 * g1 < 0.0) or abs(g0) <= margin:
+            continue
+        sign = 1.0 if g0 > 0 else -1.0
+        ta = _theta_at_k(sign * margin, sign, n, t, h, H1, H2, K3,
+                         K4, y, y_new, jumps, beta_index)[0]
+        tb = _theta_at_k(-sign * margin, sign, n, t, h, H1, H2, K3,
+                         K4, y, y_new, jumps, beta_index)[1]
+        if best_n < 0 or ta < best_ta:
+            best_n, best_ta, best_tb = n, ta, tb
+    if best_n < 0:
+        return best_n, 0.0, 0.0, False, False
+    tiny = 1e-9 * dt + 8 * _spacing_k(abs(t) + abs(t_new))
+    pa = t + best_ta * h
+    pb = t + best_tb * h
+    a_in = (pa - t) > tiny and (t_new - pa) > tiny
+    b_in = (pb - t) > tiny and (t_new - pb) > tiny
+    return best_n, pa, pb, a_in, b_in
+
+
 @_jit_noref
 def _spacing_k(x):
     """np.spacing of a non-negative float."""
@@ -430,6 +467,46 @@ def _store_outputs_k(Uo, i, u_pl, res, u_eff):
     Uo[i, 3] = res[1]
     Uo[i, 4] = u_eff[0]
     Uo[i, 5] = u_eff[1]
+
+
+@_jit_inline
+def _start_outputs_k(t, t_out, Uo, have_out, ist, u_pl, res, u_eff):
+    """The outputs of the rows whose state is the step's start (t, y), from
+    its first stage: the row snapped to the end of the last step (ist[3],
+    then -1) and a row at t (ist[4], the next row)."""
+    snapped = ist[3]
+    if snapped >= 0 and t_out[snapped] == t:
+        _store_outputs_k(Uo, snapped, u_pl, res, u_eff)
+        have_out[snapped] = True
+    ist[3] = -1
+    row = ist[4]
+    if row < t_out.shape[0] and t_out[row] == t:
+        # a row at the step's start (its state: y, as the dense output
+        # gives it at theta = 0)
+        _store_outputs_k(Uo, row, u_pl, res, u_eff)
+        have_out[row] = True
+
+
+@_jit_inline
+def _dense_rows_k(t, t_new, row, t_out, Y, rk, progress, snapped):
+    """solve_ivp's t_eval for the step from t to t_new: the rows from
+    ``row`` with t_out <= t_new filled from the step's dense output (which
+    snaps to its ends).  Returns (the next row, the row snapped to t_new
+    or ``snapped``)."""
+    nx = rk.shape[1]
+    y, H1, H2, K3, K4, y_new = rk[0], rk[1], rk[2], rk[3], rk[4], rk[6]
+    h = t_new - t
+    while row < t_out.shape[0] and t_out[row] <= t_new:
+        x = (t_out[row] - t) / h
+        if abs(x - 1.0) <= 1e-12:           # the dense output's snap
+            _copy_k(Y[row], y_new)
+            snapped = row
+        else:
+            for j in range(nx):
+                Y[row, j] = _dense_point_k(x, H1, H2, K3, K4, y, y_new, j)
+        row += 1
+        progress[0] = row
+    return row, snapped
 
 
 @_jit_noref
@@ -538,7 +615,6 @@ def _rk4_step_to(t, t0, t_bound, merge_tol, dt, T_in, U, t_out, cfg, par,
      envelope, rtol, act, noise, noise_ts, bias) = par
     n_sw = (1 if beta_index >= 0 else 0) + jumps.shape[0]
     check_any = n_sw > 0
-    chatter = 10
     third = 1.0 / 3.0
     pend_t, pend_grid, pend_check = pend
     nx = rk.shape[1]
@@ -595,17 +671,8 @@ def _rk4_step_to(t, t0, t_bound, merge_tol, dt, T_in, U, t_out, cfg, par,
                 return st, t_new
             if stage == 0:
                 if outputs:
-                    snapped = ist[3]
-                    if snapped >= 0 and t_out[snapped] == t:
-                        _store_outputs_k(Uo, snapped, u_pl, res, u_eff)
-                        have_out[snapped] = True
-                    ist[3] = -1
-                    row = ist[4]
-                    if row < t_out.shape[0] and t_out[row] == t:
-                        # a row at the step's start (its state: y, as
-                        # the dense output gives it at theta = 0)
-                        _store_outputs_k(Uo, row, u_pl, res, u_eff)
-                        have_out[row] = True
+                    _start_outputs_k(t, t_out, Uo, have_out, ist, u_pl, res,
+                                     u_eff)
                 for j in range(nx):
                     H1[j] = h2 * f[j]
                     ys[j] = y[j] + H1[j]
@@ -631,32 +698,12 @@ def _rk4_step_to(t, t0, t_bound, merge_tol, dt, T_in, U, t_out, cfg, par,
             return ST_DIVERGED, t_new
         if not check:
             break
-        # --- RK4._switch_points --------------------------------------
-        best_n = -1
-        best_ta = 0.0
-        best_tb = 0.0
-        for n in range(n_sw):
-            if 0 < k - last_split[n] < chatter:
-                continue
-            g0 = _switch_value_k(n, t, y, jumps, beta_index)
-            g1 = _switch_value_k(n, t_new, y_new, jumps, beta_index)
-            if not (g0 * g1 < 0.0) or abs(g0) <= margin:
-                continue
-            sign = 1.0 if g0 > 0 else -1.0
-            ta = _theta_at_k(sign * margin, sign, n, t, h, H1, H2, K3,
-                             K4, y, y_new, jumps, beta_index)[0]
-            tb = _theta_at_k(-sign * margin, sign, n, t, h, H1, H2, K3,
-                             K4, y, y_new, jumps, beta_index)[1]
-            if best_n < 0 or ta < best_ta:
-                best_n, best_ta, best_tb = n, ta, tb
+        best_n, pa, pb, a_in, b_in = _split_k(t, t_new, h, k, dt, rk,
+                                               last_split, jumps,
+                                               beta_index, margin)
         if best_n < 0:
             break
         last_split[best_n] = k
-        tiny = 1e-9 * dt + 8 * _spacing_k(abs(t) + abs(t_new))
-        pa = t + best_ta * h
-        pb = t + best_tb * h
-        a_in = (pa - t) > tiny and (t_new - pa) > tiny
-        b_in = (pb - t) > tiny and (t_new - pb) > tiny
         if not a_in and not b_in:
             break
         # pending[:0] = rest + [(t_new, on_grid, True)]
@@ -725,8 +772,7 @@ def _rk4_advance_k(t, t_stop, t0, t_bound, merge_tol, dt, T_in, U, t_out,
     reached, or, with a status, the end of the step that failed."""
     par = (c_plant_lo, c_plant_hi, c_lo, c_hi, k0, k1, k2, gains, weights,
            envelope, rtol, act, noise, noise_ts, bias)
-    nx = rk.shape[1]
-    y, H1, H2, K3, K4, y_new = rk[0], rk[1], rk[2], rk[3], rk[4], rk[6]
+    y, y_new = rk[0], rk[6]
     row = ist[4]
     while t < t_stop:
         ist[4] = row
@@ -736,22 +782,8 @@ def _rk4_advance_k(t, t_stop, t0, t_bound, merge_tol, dt, T_in, U, t_out,
                                  pend, last_split, have_out, ist, True)
         if st != 0:
             return st, t_new
-        snapped = ist[3]
-        # solve_ivp's t_eval: the rows with t_out <= t_new, from the
-        # step's dense output (which snaps to its ends)
-        h = t_new - t
-        while row < t_out.shape[0] and t_out[row] <= t_new:
-            x = (t_out[row] - t) / h
-            if abs(x - 1.0) <= 1e-12:           # the dense output's snap
-                _copy_k(Y[row], y_new)
-                snapped = row
-            else:
-                for j in range(nx):
-                    Y[row, j] = _dense_point_k(x, H1, H2, K3, K4, y, y_new,
-                                               j)
-            row += 1
-            progress[0] = row
-        ist[3] = snapped
+        row, ist[3] = _dense_rows_k(t, t_new, row, t_out, Y, rk, progress,
+                                    ist[3])
         t = t_new
         _copy_k(y, y_new)
     ist[4] = row

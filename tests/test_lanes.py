@@ -1,0 +1,171 @@
+"""The batch engine's lanes give every sample its own run, to the last bit.
+
+simulate_batch runs full groups of LANES samples of a loop the lanes
+support together (ahvctl.sim.lanes.run_lanes_k) and every other sample one
+at a time (run_loop_k, itself bit for bit simulate()'s: tests/test_batch.py).
+The lanes must change nothing: the same trajectories, inputs, failures,
+failure times and messages, whichever lane a sample runs in, with the
+thrust switch crossed (a lane's step then splits alone), disturbance
+jumps (every lane splits), samples leaving the envelope while the others
+go on, and idle lanes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ahvctl.blocks.actuators import ActuatorLimits, SensorNoise
+from ahvctl.blocks.faults import Fault
+from ahvctl.model.codegen import compiled
+from ahvctl.sim import batch
+from ahvctl.sim.batch import simulate_batch
+from ahvctl.sim.spec import LoopSpec
+from ahvctl.studies.montecarlo import sample_perturbations
+from test_batch import EARLY, FAILING, reference
+
+LANES = compiled().module.LANES
+THRUST_SWITCH = compiled().module.THRUST_SWITCH
+#: Two full groups and a rest: samples of the box, the corner that leaves
+#: the envelope (lane 2 of the first group) and the nominal plant.
+P = sample_perturbations(2 * LANES + 1, "uniform", 0.25, 3)
+P[2] = FAILING
+P[-1] = 0.0
+
+
+def _runs(scenario, controller, P, t_final, monkeypatch, **kw):
+    """(with lanes, one at a time) of the same call."""
+    monkeypatch.delenv("AHVCTL_LANES", raising=False)
+    batch._RUNS.clear()
+    lanes = simulate_batch(scenario, controller, P, t_final=t_final, **kw)
+    monkeypatch.setenv("AHVCTL_LANES", "0")
+    batch._RUNS.clear()
+    one = simulate_batch(scenario, controller, P, t_final=t_final, **kw)
+    monkeypatch.delenv("AHVCTL_LANES")
+    batch._RUNS.clear()
+    return lanes, one
+
+
+def assert_same(a, b):
+    for name in ("loop_states", "inputs", "commands", "effective"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert np.array_equal(x, y, equal_nan=True), (
+            f"{name}: largest difference "
+            f"{np.nanmax(np.abs(x - y)):.3g}")
+    assert list(a.status) == list(b.status)
+    assert np.array_equal(a.t_fail, b.t_fail, equal_nan=True)
+    assert a.messages == b.messages
+
+
+def _crossed(states) -> int:
+    """Runs whose beta crosses the thrust switch (a split step)."""
+    beta = states[:, :, 5]
+    return int(np.sum(np.any(beta >= THRUST_SWITCH, axis=1)
+                      & np.any(beta < THRUST_SWITCH, axis=1)))
+
+
+@pytest.mark.parametrize("controller", ["ndobc", "baseline", "naive"])
+def test_lanes_equal_one_at_a_time(controller, monkeypatch):
+    lanes, one = _runs("case2", controller, P, 40.0, monkeypatch)
+    assert_same(lanes, one)
+    # what the lanes had to handle: steps split at the thrust switch (a
+    # lane's own split), and a sample that leaves the envelope in a group
+    crossed = _crossed(one.states[:2 * LANES])
+    assert crossed > 0
+    assert one.status[2] == "envelope"
+    assert (one.status[:2 * LANES] == "ok").sum() >= 2 * LANES - 2
+
+
+def test_lanes_split_together_at_disturbance_jumps(monkeypatch):
+    lanes, one = _runs(EARLY, "ndobc", P[:2 * LANES], 8.0, monkeypatch)
+    assert_same(lanes, one)
+
+
+def test_lanes_equal_simulate():
+    """One group against the reference itself (python-control)."""
+    batch._RUNS.clear()
+    Q = P[:LANES]
+    b = simulate_batch(EARLY, "baseline", Q, t_final=6.0)
+    for i, row in enumerate(Q):
+        X, de, bc, status, t_fail, msg = reference(EARLY, "baseline", row,
+                                                   6.0)
+        if status == "ok":
+            assert b.status[i] == "ok"
+            assert np.array_equal(b.states[i], X)
+            assert np.array_equal(b.inputs[i, :, 0], de)
+            assert np.array_equal(b.inputs[i, :, 1], bc)
+        else:
+            assert b.status[i] == "envelope"
+            assert b.t_fail[i] == t_fail
+            assert b.messages[i] == msg
+    assert "envelope" in set(b.status) and "ok" in set(b.status)
+
+
+def test_idle_lanes_and_a_failing_first_lane():
+    """A group of fewer samples than lanes (the kernel's idle lanes)."""
+    from ahvctl.model.equations import branch_constants
+
+    batch._RUNS.clear()
+    simulate_batch("case2", "ndobc", P[:1], t_final=40.0)
+    (run,) = batch._RUNS.values()
+    Q = np.vstack([FAILING, P[0]])
+    consts = [tuple(np.array(c) for c in branch_constants(p)) for p in Q]
+    m, nx = len(run.T), len(run.X0)
+    bufs, prog, fy = run._buffers(2, m), np.zeros((2, 4)), np.zeros((2, nx))
+    status = run._call_lanes(consts, bufs, prog, fy)
+    for i in range(2):
+        mine, p1, f1 = run._buffers(1, m), np.zeros(4), np.zeros(nx)
+        code = run._call(*consts[i], [b[0] for b in mine], p1, f1)
+        assert status[i] == code
+        assert np.array_equal(prog[i], p1) and np.array_equal(fy[i], f1)
+        rows = int(p1[0])
+        for a, b in zip(bufs, mine):
+            assert np.array_equal(a[i, :rows], b[0, :rows])
+    assert list(status) == [1, 0]
+
+
+def test_lanes_error_falls_back_to_one_at_a_time(monkeypatch):
+    """An arithmetic error in a group: its samples run one at a time."""
+    def fail(*args, **kw):
+        raise ZeroDivisionError("division by zero")
+    lanes, one = _runs(EARLY, "ndobc", P[:LANES], 4.0, monkeypatch)
+    monkeypatch.setattr(batch._Run, "_call_lanes", fail)
+    batch._RUNS.clear()
+    fallback = simulate_batch(EARLY, "ndobc", P[:LANES], t_final=4.0)
+    assert_same(fallback, one)
+    assert_same(lanes, one)
+
+
+@pytest.mark.parametrize("spec, used", [
+    (LoopSpec(), True),
+    (LoopSpec(controller="baseline"), True),
+    (LoopSpec(controller="naive"), True),
+    (LoopSpec(actuators=ActuatorLimits()), False),
+    (LoopSpec(sensors=SensorNoise(seed=1)), False),
+    (LoopSpec(faults=(Fault.parse("elevator-loss:0.5@10"),)), False),
+    (LoopSpec(controller="lqi"), False),
+])
+def test_which_loops_the_lanes_run(spec, used, monkeypatch):
+    batch._RUNS.clear()
+    simulate_batch("nominal", spec, np.zeros((1, 7)), t_final=0.05)
+    (run,) = batch._RUNS.values()
+    assert run.lanes() is used
+    monkeypatch.setenv("AHVCTL_LANES", "0")
+    assert run.lanes() is False
+
+
+def test_sampled_loop_runs_one_at_a_time():
+    batch._RUNS.clear()
+    simulate_batch("nominal", LoopSpec(sample_time=0.02), np.zeros((1, 7)),
+                   t_final=0.1)
+    (run,) = batch._RUNS.values()
+    assert run.lanes() is False
+
+
+def test_vectorised_restores_numba_config():
+    import numba
+
+    was = numba.config.SLP_VECTORIZE
+    with batch._vectorised():
+        assert numba.config.SLP_VECTORIZE == 1
+    assert numba.config.SLP_VECTORIZE == was
