@@ -313,18 +313,43 @@ def sampled_numbers(repeat, n=10):
              "actuators + noise + delay": (LoopSpec(**hw), LoopSpec(
                  sample_time=0.01, delay=True, **hw))}
     print(f"\n{'batch engine, 150 s case II':28s} {'continuous [ms]':>15s} "
-          f"{'sampled [ms]':>12s} {'ratio':>6s}")
+          f"{'sampled [ms]':>12s} {'ratio':>6s}  (the continuous loop one "
+          "sample at a time)")
+    lanes = {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for name, specs in pairs.items():
             times = []
             for spec in specs:
                 simulate_batch("case2", spec, P[:1], t_final=0.02)  # set-up
-                wall, _ = median_time(lambda spec=spec: simulate_batch(
-                    "case2", spec, P), max(repeat, 5))
+                with _lanes_off():
+                    wall, _ = median_time(lambda spec=spec: simulate_batch(
+                        "case2", spec, P), max(repeat, 5))
                 times.append(wall / n)
+                if spec == specs[0] and spec.actuators is None:
+                    wall, _ = median_time(lambda spec=spec: simulate_batch(
+                        "case2", spec, P), max(repeat, 5))
+                    lanes[name] = (wall / n, times[0], times)
             print(f"{name:28s} {times[0] * 1e3:15.2f} {times[1] * 1e3:12.2f} "
                   f"{times[1] / times[0]:6.2f}")
+    for name, (lane, one, times) in lanes.items():
+        print(f"{name:28s} continuous with the lanes: {lane * 1e3:.2f} ms a "
+              f"run ({one / lane:.2f}x faster than one at a time); sampled/"
+              f"lanes {times[1] / lane:.2f}")
+
+
+class _lanes_off:
+    """AHVCTL_LANES=0 inside: every sample one at a time."""
+
+    def __enter__(self):
+        self._was = os.environ.get("AHVCTL_LANES")
+        os.environ["AHVCTL_LANES"] = "0"
+
+    def __exit__(self, *exc):
+        if self._was is None:
+            del os.environ["AHVCTL_LANES"]
+        else:
+            os.environ["AHVCTL_LANES"] = self._was
 
 
 def montecarlo_rate(n=40):
@@ -333,17 +358,21 @@ def montecarlo_rate(n=40):
     from ahvctl import LoopSpec
     from ahvctl.studies.montecarlo import _task, sample_perturbations
 
+    from ahvctl.studies.montecarlo import BLOCK
+
     P = sample_perturbations(n, seed=0)
     total = 0.0
     for c in ("ndobc", "baseline", "naive"):
         spec = LoopSpec(controller=c)
         _task(([0], P[:1], c, "nominal", 100.0, 0.01, spec))  # set-up
         t0 = time.perf_counter()
-        for i in range(n):
-            _task(([i], P[i:i + 1], c, "nominal", 100.0, 0.01, spec))
+        for i in range(0, n, BLOCK):
+            idx = list(range(i, min(i + BLOCK, n)))
+            _task((idx, P[idx], c, "nominal", 100.0, 0.01, spec))
         dt = (time.perf_counter() - t0) / n
         total += dt
-        print(f"montecarlo task, {c:8s}: {dt * 1e3:6.1f} ms per 100 s run")
+        print(f"montecarlo task, {c:8s}: {dt * 1e3:6.1f} ms per 100 s run "
+              f"({BLOCK} samples a task)")
     print(f"montecarlo, three controllers: {3 / total:.0f} runs/s on one "
           f"core (30,000 runs: {30000 * total / 3:.0f} s of one core)")
 

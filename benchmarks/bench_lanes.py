@@ -70,12 +70,12 @@ def main(argv=None) -> int:
             one = run._buffers(n, m)
             lan = run._buffers(n, m)
 
-            def scalar():
+            def scalar(run=run, one=one, nx=nx):
                 for i in range(n):
                     run._call(*consts[i], [b[i] for b in one], np.zeros(4),
                               np.zeros(nx))
 
-            def lanes():
+            def lanes(run=run, lan=lan, nx=nx):
                 for g in range(0, n, L):
                     sl = slice(g, g + L)
                     run._call_lanes(consts[sl], [b[sl] for b in lan],

@@ -169,3 +169,20 @@ def test_vectorised_restores_numba_config():
     with batch._vectorised():
         assert numba.config.SLP_VECTORIZE == 1
     assert numba.config.SLP_VECTORIZE == was
+
+
+def test_montecarlo_rows_are_the_same_with_lanes(tmp_path, monkeypatch):
+    """A study's tasks are groups of four samples: the lanes run them, and
+    the rows are those of one run at a time, byte for byte."""
+    from ahvctl.studies import montecarlo
+
+    assert montecarlo.BLOCK == LANES
+    files = []
+    for flag in ("1", "0"):
+        monkeypatch.setenv("AHVCTL_LANES", flag)
+        out = tmp_path / flag
+        montecarlo.run_montecarlo(out, 2 * LANES + 1, t_final=30.0, seed=4,
+                                  jobs=1, controllers=("ndobc", "baseline"),
+                                  progress=False)
+        files.append((out / "montecarlo.csv").read_bytes())
+    assert files[0] == files[1]

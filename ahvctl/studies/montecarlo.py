@@ -55,9 +55,11 @@ __all__ = ["DISTRIBUTIONS", "sample_perturbations", "wilson_interval",
            "CSV_TYPES", "FAULT_BINS", "fault_table"]
 
 DISTRIBUTIONS = ("uniform", "normal")
-#: Samples per task: one, so every finished run's row is on disk (the
-#: batch engine caches its set-up per process, a task costs one run).
-BLOCK = 1
+#: Samples per task: the batch engine's lanes (ahvctl.sim.lanes) run four
+#: at once, so a stopped study redoes at most four runs a worker (the
+#: engine caches its set-up per process).  A study with random faults
+#: has a loop per sample: one a task.
+BLOCK = 4
 _METRICS = [f for f in METRIC_FIELDS if f not in ("scenario", "controller")]
 #: Columns of montecarlo.csv.
 CSV_FIELDS = (("sample",) + PERTURBATION_NAMES
@@ -261,8 +263,9 @@ def run_montecarlo(out_dir, samples: int, *, distribution: str = "uniform",
     for c in controllers:
         todo = [i for i in range(len(P)) if (i, c) not in done]
         spec_c = base.replace(**named_loops(blocks=False)[c])  # one a loop
-        for start in range(0, len(todo), BLOCK):
-            idx = todo[start:start + BLOCK]
+        block = 1 if random_faults else BLOCK
+        for start in range(0, len(todo), block):
+            idx = todo[start:start + block]
             tasks.append((idx, P[idx], c, scenario, t_final, dt, spec_c,
                           (extra, drawn[idx[0]], random_faults)
                           if random_faults else None))

@@ -146,9 +146,10 @@ class SweepResult:
 
 #: Engines :func:`run_sweep` can run on.
 ENGINES = ("batch", "interconnect")
-#: Samples per batch-engine task: one, so every finished run's row is on
-#: disk when a study stops (the engine caches its set-up per process).
-BATCH_BLOCK = 1
+#: Samples per batch-engine task: four, a group of the engine's lanes
+#: (ahvctl.sim.lanes), so a stopped study redoes at most four runs a
+#: worker (the engine caches its set-up per process).
+BATCH_BLOCK = 4
 
 
 def _one_run(task):
