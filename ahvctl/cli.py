@@ -533,7 +533,11 @@ def _cmd_compile(args) -> int:
                                      t_final=0.02)),
              ("its sampled-data loop",
               lambda: simulate_batch("nominal", LoopSpec(sample_time=0.01),
-                                     np.zeros((1, 7)), t_final=0.02))]
+                                     np.zeros((1, 7)), t_final=0.02)),
+             ("its lanes (four samples at once)",
+              lambda: simulate_batch(
+                  "nominal", "ndobc",
+                  np.zeros((compiled().module.LANES, 7)), t_final=0.02))]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for what, step in steps:

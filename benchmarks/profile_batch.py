@@ -13,7 +13,7 @@ steps, 60,000 evaluations of the loop's right side.  This script
    /tmp/perf-PID.map), runs the loop, and reports the shares of the
    compiled functions and of the maths library.  ``_law_k`` is the control
    law with its Lie terms (eq. 18: one compiled copy, called at every
-   stage); ``_rk4_advance_k`` the RK4 steps of a run (one call), with the
+   stage); ``rk4_advance_k`` the RK4 steps of a run (one call), with the
    plant, the NDO, the interpolation of the inputs, the loop's signals
    and the output rows inlined into it; ``_run_loop_impl`` the run's
    bookkeeping;
@@ -53,7 +53,7 @@ import numpy as np
 
 #: Functions of the fused loop and of its lanes reported by name (the
 #: rest: "other").
-FUNCTIONS = ("_law_k", "_rk4_advance_k", "_run_loop_impl", "_theta_at_k",
+FUNCTIONS = ("_law_k", "rk4_advance_k", "_run_loop_impl", "_theta_at_k",
              "_reset_k", "loop_signals_call", "_spacing_k", "_lanes_impl",
              "_lie_terms_lanes_k", "_rhs_lanes_k", "_x_calls_lanes_k",
              "_lanes_law_k", "_ndo_lanes_k")

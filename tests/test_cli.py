@@ -91,5 +91,6 @@ def test_compile_compiles_every_engine(capsys):
     out = capsys.readouterr().out
     for what in ("generated model code", "the blocks' kernels",
                  "the batch engine's fused loop", "its sampled-data loop",
+                 "its lanes",
                  "cached in "):
         assert what in out, out

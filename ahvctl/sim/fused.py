@@ -45,6 +45,8 @@ __all__ = ["run_loop_k", "loop_signals_to", "loop_rhs_to", "lag_output_to",
            "SCFG_RIVAL_N", "CFG_MODEL", "CFG_MODEL_AT", "CFG_ENGINE",
            "CFG_ENGINE_AT", "CFG_LEAD", "ACT_LEAD", "ACT_ENGINE",
            "engine_model_rhs_to",
+           "copy_k", "dense_rows_k", "rk4_advance_k", "split_k",
+           "start_outputs_k", "store_outputs_k",
            "run_sampled_k", "SCFG_METHOD", "SCFG_DELAY", "SCFG_NDO_ACTUAL",
            "SCFG_DELAY_AT", "N_SCFG", "M_NONE", "M_EXPLICIT", "M_IMPLICIT",
            "M_CONTINUOUS",
@@ -408,7 +410,7 @@ def _theta_at_k(level, sign, n, t, h, H1, H2, K3, K4, y_old, y_new, jumps,
 
 
 @_jit_inline
-def _split_k(t, t_new, h, k, dt, rk, last_split, jumps, beta_index, margin):
+def split_k(t, t_new, h, k, dt, rk, last_split, jumps, beta_index, margin):
     """RK4._switch_points of the step attempted from (t, rk[0]) to (t_new,
     rk[6]): the first switch it crosses (-1: none; a switch split in the
     last 10 grid steps is not looked at) and the ends (pa, pb) of the
@@ -451,14 +453,14 @@ def _spacing_k(x):
 
 
 @_jit_inline
-def _copy_k(dst, src):
+def copy_k(dst, src):
     """dst[:] = src (a slice assignment would allocate)."""
     for j in range(dst.shape[0]):
         dst[j] = src[j]
 
 
 @_jit_inline
-def _store_outputs_k(Uo, i, u_pl, res, u_eff):
+def store_outputs_k(Uo, i, u_pl, res, u_eff):
     """Row i of the outputs: delta_e, beta_c, delta_e_cmd, beta_c_cmd,
     delta_e_eff, beta_c_eff."""
     Uo[i, 0] = u_pl[0]
@@ -470,25 +472,25 @@ def _store_outputs_k(Uo, i, u_pl, res, u_eff):
 
 
 @_jit_inline
-def _start_outputs_k(t, t_out, Uo, have_out, ist, u_pl, res, u_eff):
+def start_outputs_k(t, t_out, Uo, have_out, ist, u_pl, res, u_eff):
     """The outputs of the rows whose state is the step's start (t, y), from
     its first stage: the row snapped to the end of the last step (ist[3],
     then -1) and a row at t (ist[4], the next row)."""
     snapped = ist[3]
     if snapped >= 0 and t_out[snapped] == t:
-        _store_outputs_k(Uo, snapped, u_pl, res, u_eff)
+        store_outputs_k(Uo, snapped, u_pl, res, u_eff)
         have_out[snapped] = True
     ist[3] = -1
     row = ist[4]
     if row < t_out.shape[0] and t_out[row] == t:
         # a row at the step's start (its state: y, as the dense output
         # gives it at theta = 0)
-        _store_outputs_k(Uo, row, u_pl, res, u_eff)
+        store_outputs_k(Uo, row, u_pl, res, u_eff)
         have_out[row] = True
 
 
 @_jit_inline
-def _dense_rows_k(t, t_new, row, t_out, Y, rk, progress, snapped):
+def dense_rows_k(t, t_new, row, t_out, Y, rk, progress, snapped):
     """solve_ivp's t_eval for the step from t to t_new: the rows from
     ``row`` with t_out <= t_new filled from the step's dense output (which
     snaps to its ends).  Returns (the next row, the row snapped to t_new
@@ -499,7 +501,7 @@ def _dense_rows_k(t, t_new, row, t_out, Y, rk, progress, snapped):
     while row < t_out.shape[0] and t_out[row] <= t_new:
         x = (t_out[row] - t) / h
         if abs(x - 1.0) <= 1e-12:           # the dense output's snap
-            _copy_k(Y[row], y_new)
+            copy_k(Y[row], y_new)
             snapped = row
         else:
             for j in range(nx):
@@ -667,11 +669,11 @@ def _rk4_step_to(t, t0, t_bound, merge_tol, dt, T_in, U, t_out, cfg, par,
                              noise_ts, bias, wk, dist, f)
             if st != 0:
                 progress[1] = ts
-                _copy_k(fail_y, yi)
+                copy_k(fail_y, yi)
                 return st, t_new
             if stage == 0:
                 if outputs:
-                    _start_outputs_k(t, t_out, Uo, have_out, ist, u_pl, res,
+                    start_outputs_k(t, t_out, Uo, have_out, ist, u_pl, res,
                                      u_eff)
                 for j in range(nx):
                     H1[j] = h2 * f[j]
@@ -698,7 +700,7 @@ def _rk4_step_to(t, t0, t_bound, merge_tol, dt, T_in, U, t_out, cfg, par,
             return ST_DIVERGED, t_new
         if not check:
             break
-        best_n, pa, pb, a_in, b_in = _split_k(t, t_new, h, k, dt, rk,
+        best_n, pa, pb, a_in, b_in = split_k(t, t_new, h, k, dt, rk,
                                                last_split, jumps,
                                                beta_index, margin)
         if best_n < 0:
@@ -734,7 +736,7 @@ def _rk4_step_to(t, t0, t_bound, merge_tol, dt, T_in, U, t_out, cfg, par,
                       noise_ts, bias, wk)
         if st != 0:
             progress[1] = t_new
-            _copy_k(fail_y, y_new)
+            copy_k(fail_y, y_new)
             return st, t_new
         n_stop += 1
     ist[0], ist[1], ist[2] = k, n_pend, n_stop
@@ -758,7 +760,7 @@ def _rk4_step_k(t, t0, t_bound, merge_tol, dt, T_in, U, t_out, cfg,
 
 
 @_jit_noref
-def _rk4_advance_k(t, t_stop, t0, t_bound, merge_tol, dt, T_in, U, t_out,
+def rk4_advance_k(t, t_stop, t0, t_bound, merge_tol, dt, T_in, U, t_out,
                    cfg, c_plant_lo, c_plant_hi, c_lo, c_hi, k0, k1, k2, gains,
                    weights, envelope, rtol, act, noise, noise_ts, bias, stops,
                    jumps, beta_index, margin, Y, Uo, progress, fail_y, wk,
@@ -782,10 +784,10 @@ def _rk4_advance_k(t, t_stop, t0, t_bound, merge_tol, dt, T_in, U, t_out,
                                  pend, last_split, have_out, ist, True)
         if st != 0:
             return st, t_new
-        row, ist[3] = _dense_rows_k(t, t_new, row, t_out, Y, rk, progress,
+        row, ist[3] = dense_rows_k(t, t_new, row, t_out, Y, rk, progress,
                                     ist[3])
         t = t_new
-        _copy_k(y, y_new)
+        copy_k(y, y_new)
     ist[4] = row
     return 0, t
 
@@ -801,7 +803,7 @@ def _run_loop_impl(T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
     initial state), H1, H2, K3, K4, stage state, y_new, stage slope;
     ``pend`` the pending step ends (times, on-grid and check flags);
     ``last_split`` (-10**9 per switch), ``have_out`` (False per row),
-    ``ist`` the steps' integer state (_rk4_advance_k)."""
+    ``ist`` the steps' integer state (rk4_advance_k)."""
     t0 = t_out[0]
     t_bound = t_out[t_out.shape[0] - 1]
     merge_tol = 1e-9 * dt + 16.0 * 2.220446049250313e-16 * max(abs(t0),
@@ -815,7 +817,7 @@ def _run_loop_impl(T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
                            envelope, rtol, act, noise, noise_ts, bias, wk)
     if st != 0:
         progress[1] = t
-        _copy_k(fail_y, y)
+        copy_k(fail_y, y)
         return st
     n_stop = 0              # resets at t0 set the initial state
     while n_stop < stops.shape[0] and stops[n_stop, 0] == t0:
@@ -824,11 +826,11 @@ def _run_loop_impl(T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
                       bias, wk)
         if st != 0:
             progress[1] = t0
-            _copy_k(fail_y, y)
+            copy_k(fail_y, y)
             return st
         n_stop += 1
     ist[0], ist[1], ist[2], ist[3], ist[4] = 0, 0, n_stop, -1, row
-    st, t = _rk4_advance_k(
+    st, t = rk4_advance_k(
         t, t_bound, t0, t_bound, merge_tol, dt, T_in, U, t_out, cfg,
         c_plant_lo, c_plant_hi, c_lo, c_hi, k0, k1, k2, gains, weights,
         envelope, rtol, act, noise, noise_ts, bias, stops, jumps, beta_index,
@@ -845,9 +847,9 @@ def _run_loop_impl(T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
                                noise_ts, bias, wk)
         if st != 0:
             progress[1] = t_out[i]
-            _copy_k(fail_y, Y[i])
+            copy_k(fail_y, Y[i])
             return st
-        _store_outputs_k(Uo, i, u_pl, res, u_eff)
+        store_outputs_k(Uo, i, u_pl, res, u_eff)
     return ST_OK
 
 
@@ -1030,7 +1032,7 @@ def _run_sampled_impl(T, per, yr, D, held0, cfg, scfg, c_plant_lo,
                             envelope, rtol, xc_s, lt, law)
             if st != 0:
                 progress[1] = tj
-                _copy_k(fail_y, y)
+                copy_k(fail_y, y)
                 return st
             u_law[0] = law[0]
             u_law[1] = law[1]
@@ -1085,7 +1087,7 @@ def _run_sampled_impl(T, per, yr, D, held0, cfg, scfg, c_plant_lo,
         # the outputs at the grid point (the hold as it is now)
         loop_signals_call(tj, y, T, D, cfg, c_lo, c_hi, gains, weights,
                           envelope, rtol, act, noise, noise_ts, bias, wk)
-        _store_outputs_k(Uo, j, u_pl, res, u_eff)
+        store_outputs_k(Uo, j, u_pl, res, u_eff)
         for i in range(18):
             Wo[j, i] = out[i]
         for i in range(nx):
@@ -1106,7 +1108,7 @@ def _run_sampled_impl(T, per, yr, D, held0, cfg, scfg, c_plant_lo,
             if st != 0:
                 return st
             t = t_new
-            _copy_k(y, y_new)
+            copy_k(y, y_new)
         if (j + 1) % per == 0:
             for i in range(nd):
                 xd[i] = xd_next[i]

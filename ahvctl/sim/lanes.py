@@ -16,7 +16,7 @@ The samples keep their own trajectories bit for bit: the lanes perform,
 for each sample, the operations of ``run_loop_k`` in its order.  They
 advance together on the step grid; a sample whose step crosses a switch
 (the thrust branch; the disturbance jumps) leaves the lanes for that
-step: ``_rk4_advance_k`` redoes it from its start alone (the same first
+step: ``rk4_advance_k`` redoes it from its start alone (the same first
 attempt, then the split) up to the next grid point, where the sample
 joins the others again.  A sample that fails (envelope, singular
 decoupling matrix, a non-finite state) drops out with the status,
@@ -52,12 +52,12 @@ from .fused import (  # noqa: F401 - as generated
     CFG_NDO,
     CFG_NDO_AT,
     ST_DIVERGED,
-    _copy_k,
-    _dense_rows_k,
-    _rk4_advance_k,
-    _split_k,
-    _start_outputs_k,
-    _store_outputs_k,
+    copy_k,
+    dense_rows_k,
+    rk4_advance_k,
+    split_k,
+    start_outputs_k,
+    store_outputs_k,
     input_to,
     loop_signals_call,
 )
@@ -225,7 +225,7 @@ def run_lanes_k(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
          np.empty((L, 7)), np.empty((L, N_XC)))
     RK = np.zeros((L, 8, nx))
     for k in range(L):
-        _copy_k(RK[k, 0], y0)
+        copy_k(RK[k, 0], y0)
     PEND = (np.empty((L, 64)), np.zeros((L, 64), dtype=np.bool_),
             np.zeros((L, 64), dtype=np.bool_))
     lw = (np.zeros(n_u), np.zeros(1, dtype=np.int64), np.empty(nx * L),
@@ -278,7 +278,7 @@ def _lanes_impl(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
         if s != 0:
             status[k] = s
             progress[k, 1] = t0
-            _copy_k(fail_y[k], RK[k, 0])
+            copy_k(fail_y[k], RK[k, 0])
             live[k] = False
         IST[k, 3] = -1
     t = t0
@@ -324,7 +324,7 @@ def _lanes_impl(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
             if stage == 0:
                 for k in range(L):
                     if live[k]:
-                        _start_outputs_k(t, t_out, Uo[k], HO[k], IST[k],
+                        start_outputs_k(t, t_out, Uo[k], HO[k], IST[k],
                                          W[4][k], W[3][k], W[13][k])
                 for i in range(n):
                     H1[i] = h2 * FL[i]
@@ -363,7 +363,7 @@ def _lanes_impl(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
                 continue
             split = False
             if check_any:
-                best_n, pa, pb, a_in, b_in = _split_k(
+                best_n, pa, pb, a_in, b_in = split_k(
                     t, t_new, h, kk, dt, rk, LS[k], jumps, beta_index,
                     margin)
                 if best_n >= 0:
@@ -376,7 +376,7 @@ def _lanes_impl(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
                 # from the step's start (the same attempt, then the
                 # split) to the next grid point, alone
                 wk = _wk_of(W, k)
-                s, _ = _rk4_advance_k(
+                s, _ = rk4_advance_k(
                     t, t_new, t0, t_bound, merge_tol, dt, T_in, U, t_out,
                     cfg, CP_LO[k], CP_HI[k], c_lo, c_hi, k0, k1, k2, gains,
                     weights, envelope, rtol, act, noise, noise_ts, bias,
@@ -389,10 +389,10 @@ def _lanes_impl(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
                     live[k] = False
                 continue
             IST[k, 0] = kk + 1
-            row, IST[k, 3] = _dense_rows_k(t, t_new, IST[k, 4], t_out, Y[k],
+            row, IST[k, 3] = dense_rows_k(t, t_new, IST[k, 4], t_out, Y[k],
                                            rk, progress[k], IST[k, 3])
             IST[k, 4] = row
-            _copy_k(rk[0], rk[6])
+            copy_k(rk[0], rk[6])
         t = t_new
     # outputs: the controller at each row no step's start gave (run_loop_k)
     for k in range(L):
@@ -408,7 +408,7 @@ def _lanes_impl(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
             if s != 0:
                 status[k] = s
                 progress[k, 1] = t_out[i]
-                _copy_k(fail_y[k], Y[k, i])
+                copy_k(fail_y[k], Y[k, i])
                 break
-            _store_outputs_k(Uo[k], i, wk[4], wk[3], wk[13])
+            store_outputs_k(Uo[k], i, wk[4], wk[3], wk[13])
     return 0

@@ -77,12 +77,14 @@ def record(index, deltas, controller, sc, resp=None, failure=None,
 
 
 def warm_batch(controllers) -> None:
-    """Load the compiled batch kernel before forking workers."""
+    """Load the compiled batch kernels (one run at a time and the lanes)
+    before forking workers."""
+    from ..model.codegen import compiled
     from ..sim.batch import simulate_batch
     from ..sim.variants import named_spec
+    group = np.zeros((compiled().module.LANES + 1, 7))
     for c in sorted(set(controllers)):
-        simulate_batch("nominal", named_spec(c), np.zeros((1, 7)),
-                       t_final=0.02)
+        simulate_batch("nominal", named_spec(c), group, t_final=0.02)
 
 
 #: Text columns of a study's rows (every other column is a number).
