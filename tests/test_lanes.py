@@ -186,3 +186,69 @@ def test_montecarlo_rows_are_the_same_with_lanes(tmp_path, monkeypatch):
                                   progress=False)
         files.append((out / "montecarlo.csv").read_bytes())
     assert files[0] == files[1]
+
+
+def _lane_states(seed=0):
+    """Four states of a perturbed case II run and their lane-minor form."""
+    rng = np.random.default_rng(seed)
+    batch._RUNS.clear()
+    r = simulate_batch("case2", "ndobc", P[:1], t_final=30.0)
+    rows = r.loop_states[0][rng.choice(len(r.time), LANES, replace=False)]
+    return rows, np.ascontiguousarray(rows.T).ravel()
+
+
+@pytest.mark.parametrize("compiled_code", [True, False])
+def test_lane_kernels_equal_the_one_sample_kernels(compiled_code):
+    """Every lane of x_calls_lanes, lie_terms_lanes, rhs_lanes,
+    law_finish_lanes and ndo_update_lanes is the one-sample kernel's
+    result for that sample, bit for bit: compiled (with the vectoriser
+    on) and as plain Python."""
+    from ahvctl.model.equations import branch_constants
+    from ahvctl.blocks.controllers import Gains, law_coefficients
+    from ahvctl.blocks.observer import ndo_gains
+
+    m = compiled().module
+    fn = (lambda f: f) if compiled_code else (lambda f: f.py_func)
+    rows, X = _lane_states()
+    c = [np.array(c) for c in branch_constants(P[0])]
+    C1 = [c[0] if x[5] < THRUST_SWITCH else c[1] for x in rows]
+    C = np.ascontiguousarray(np.array(C1).T).ravel()
+    u = np.array([[0.01 * k, 0.2 + 0.01 * k] for k in range(LANES)])
+    U = np.ascontiguousarray(u.T).ravel()
+    d = np.linspace(-1e-3, 1e-3, 6)
+    gvals = tuple(Gains().as_params().values())
+    w = np.array(law_coefficients(gvals, "full")[1], dtype=float)
+    from ahvctl.constants import NDO_L, NDO_LAMBDA
+    k0, k1, k2 = (np.array(k) for k in ndo_gains(NDO_LAMBDA, NDO_L))
+    yr = np.array([7850.0, 86000.0])
+    with batch._vectorised():
+        XC = np.empty(m.N_XC * LANES)
+        fn(m.x_calls_lanes)(X, XC)
+        LT = np.empty(m.N_LIE * LANES)
+        fn(m.lie_terms_lanes)(X, C, XC, LT)
+        F = np.empty(7 * LANES)
+        fn(m.rhs_lanes)(X, U, d, C, XC, F)
+        RES = np.zeros(4 * LANES)
+        singular = fn(m.law_finish_lanes)(LT, yr, X, 7, LANES, 1,
+                                          np.array(gvals), w.reshape(-1, 3),
+                                          1e-9, RES, LANES)
+        DY = np.zeros(len(rows[0]) * LANES)
+        fn(m.ndo_update_lanes)(X, 7, X, k0, k1, k2, F, DY, 7, LANES)
+    assert singular == 0
+    for k, x in enumerate(rows):
+        xc = np.empty(m.N_XC)
+        fn(m.x_calls_to)(x, xc)
+        assert np.array_equal(XC[k::LANES], xc)
+        lt = np.empty(m.N_LIE)
+        fn(m.lie_terms_to)(x, C1[k], xc, lt)
+        assert np.array_equal(LT[k::LANES], lt)
+        f = np.empty(7)
+        fn(m.rhs_to)(x, u[k], d, C1[k], xc, f)
+        assert np.array_equal(F[k::LANES], f)
+        res = np.zeros(4)
+        assert fn(m.law_finish_to)(lt, yr, x, 7, np.array(gvals),
+                                   w.reshape(-1, 3), 1e-9, res) == 0
+        assert np.array_equal(RES[k::LANES][[0, 1, 3]], res[[0, 1, 3]])
+        dy = np.zeros(len(x))
+        fn(m.ndo_update_to)(x, 7, x, k0, k1, k2, f, dy, 7)
+        assert np.array_equal(DY[k::LANES][7:], dy[7:])
