@@ -567,9 +567,13 @@ def test_stopping_a_dask_sweep(dask_cluster, sweep_reference, tmp_path,
     assert "Traceback" not in err
     last = err.strip().splitlines()[-1]
     assert "--resume" in last
-    done = int(re.search(r"after (\d+) of 600 tasks", last).group(1))
+    from ahvctl.studies.sweep import BATCH_BLOCK
+
+    # 300 samples x 2 controllers in tasks of BATCH_BLOCK samples
+    tasks = 2 * -(-300 // BATCH_BLOCK)
+    done = int(re.search(rf"after (\d+) of {tasks} tasks", last).group(1))
     rows = rows_of(tmp_path / "sweep.csv")
-    assert 30 <= len(rows) == done < 600
+    assert 30 <= len(rows) == BATCH_BLOCK * done < 600
     traces = {p.name for p in (tmp_path / "traces").iterdir()}
     assert traces == {f"{r['sample']}_{r['controller']}.npy" for r in rows
                       if r["outcome"] == "ok"}

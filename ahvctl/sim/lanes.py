@@ -6,11 +6,13 @@ every RK4 stage the generated model arithmetic -- the state's sin/cos,
 the control law's Lie terms (eq. 18), the plant's right side and the
 observer's model -- is evaluated for all of them at once, on arrays that
 hold the samples side by side (``*_lanes`` of the generated module,
-entry i of lane k at ``i * LANES + k``), a form LLVM's SLP vectoriser
-turns into vector instructions.  Everything else (the envelope check, the
-law's last lines, the observer's update, the step's switch tests, the
-output rows) is the scalar code of :mod:`ahvctl.sim.fused`, run once a
-lane on that lane's numbers.
+entry i of lane k at ``i * LANES + k``, every statement printed once a
+lane), a form LLVM's SLP vectoriser turns into vector instructions; the
+law's last lines and the observer's update are the one-sample kernels'
+own code, written for L samples with the samples innermost
+(``law_finish_lanes``, ``ndo_update_lanes``).  The rest (the envelope
+checks, the step's switch tests, the output rows) is the scalar code of
+:mod:`ahvctl.sim.fused`, run once a lane on that lane's numbers.
 
 The samples keep their own trajectories bit for bit: the lanes perform,
 for each sample, the operations of ``run_loop_k`` in its order.  They
