@@ -117,10 +117,10 @@ def ndo_update_lanes(s, so, x, k0, k1, k2, F, out, oo, L):
     arrays lane-minor: entry i of sample k at ``i * L + k`` (the observer
     state's entry so + i, x's entry j, F's, out's entry oo + i).  Each
     sample's operations are the one-sample ones, in their order.  ``out``
-    must not overlap ``s`` or ``x``: it holds the powers |e_0|^(2/3)
-    until they are used (all of them first: the maths library's calls
-    in a loop of their own, the arithmetic around them in another, which
-    the compiler vectorises across the samples)."""
+    must not overlap ``s`` or ``x``: it holds the powers
+    ``abs(e0) ** (2 / 3)`` until they are used (all of them first: the
+    maths library's calls in a loop of their own, the arithmetic around
+    them in another, which the compiler vectorises across the samples)."""
     for i in range(6):
         j = XBAR_INDEX[i]
         for k in range(L):
