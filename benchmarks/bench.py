@@ -364,11 +364,11 @@ def montecarlo_rate(n=40):
     total = 0.0
     for c in ("ndobc", "baseline", "naive"):
         spec = LoopSpec(controller=c)
-        _task(([0], P[:1], c, "nominal", 100.0, 0.01, spec))  # set-up
+        _task(([0], P[:1], c, "nominal", 100.0, 0.01, spec, None))  # set-up
         t0 = time.perf_counter()
         for i in range(0, n, BLOCK):
             idx = list(range(i, min(i + BLOCK, n)))
-            _task((idx, P[idx], c, "nominal", 100.0, 0.01, spec))
+            _task((idx, P[idx], c, "nominal", 100.0, 0.01, spec, None))
         dt = (time.perf_counter() - t0) / n
         total += dt
         print(f"montecarlo task, {c:8s}: {dt * 1e3:6.1f} ms per 100 s run "
