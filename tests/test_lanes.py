@@ -252,3 +252,32 @@ def test_lane_kernels_equal_the_one_sample_kernels(compiled_code):
         dy = np.zeros(len(x))
         fn(m.ndo_update_to)(x, 7, x, k0, k1, k2, f, dy, 7)
         assert np.array_equal(DY[k::LANES][7:], dy[7:])
+
+
+def _benchmark(name):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / name
+    spec = importlib.util.spec_from_file_location(name[:-3], path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_bench_lanes_runs_and_compares(capsys):
+    """benchmarks/bench_lanes.py (package internals): it runs, and finds
+    the two paths bit for bit."""
+    bench = _benchmark("bench_lanes.py")
+    assert bench.main(["--repeat", "1", "--groups", "1", "--t-final", "2",
+                       "--scenarios", "nominal",
+                       "--controllers", "baseline,lqi"]) == 0
+    out = capsys.readouterr().out
+    assert "baseline" in out and " yes" in out and " NO" not in out
+    assert "lqi" in out and "not run by the lanes" in out
+
+
+def test_bench_montecarlo_rate_runs(capsys):
+    """bench.py's Monte Carlo rate calls the study's task as it is."""
+    _benchmark("bench.py").montecarlo_rate(n=5)
+    assert "runs/s on one core" in capsys.readouterr().out
