@@ -46,7 +46,7 @@ __all__ = ["run_loop_k", "loop_signals_to", "loop_rhs_to", "lag_output_to",
            "CFG_ENGINE_AT", "CFG_LEAD", "ACT_LEAD", "ACT_ENGINE",
            "engine_model_rhs_to",
            "copy_k", "dense_rows_k", "rk4_advance_k", "split_k",
-           "start_outputs_k", "store_outputs_k",
+           "start_outputs_k", "stage_sums_k", "row_outputs_k",
            "run_sampled_k", "SCFG_METHOD", "SCFG_DELAY", "SCFG_NDO_ACTUAL",
            "SCFG_DELAY_AT", "N_SCFG", "M_NONE", "M_EXPLICIT", "M_IMPLICIT",
            "M_CONTINUOUS",
@@ -472,6 +472,32 @@ def store_outputs_k(Uo, i, u_pl, res, u_eff):
 
 
 @_jit_inline
+def stage_sums_k(stage, h, h2, n, y, f, H1, H2, K3, K4, ys, y_new):
+    """RK4._attempt's sums after stage ``stage`` (0-3) of slope f, entries
+    0 .. n - 1, element by element (the same operations as its numpy
+    expressions, without temporaries): the next stage's state ys, or, after
+    the last, y_new.  The lanes call it on their lane-minor arrays."""
+    if stage == 0:
+        for j in range(n):
+            H1[j] = h2 * f[j]
+            ys[j] = y[j] + H1[j]
+    elif stage == 1:
+        for j in range(n):
+            H2[j] = h2 * f[j]
+            ys[j] = y[j] + H2[j]
+    elif stage == 2:
+        for j in range(n):
+            K3[j] = h * f[j]
+            ys[j] = y[j] + K3[j]
+    else:
+        third = 1.0 / 3.0
+        for j in range(n):
+            K4[j] = h * f[j]
+            y_new[j] = ((((H2[j] * 2.0 + H1[j]) + K3[j])
+                         + K4[j] * 0.5) * third) + y[j]
+
+
+@_jit_inline
 def start_outputs_k(t, t_out, Uo, have_out, ist, u_pl, res, u_eff):
     """The outputs of the rows whose state is the step's start (t, y), from
     its first stage: the row snapped to the end of the last step (ist[3],
@@ -617,7 +643,6 @@ def _rk4_step_to(t, t0, t_bound, merge_tol, dt, T_in, U, t_out, cfg, par,
      envelope, rtol, act, noise, noise_ts, bias) = par
     n_sw = (1 if beta_index >= 0 else 0) + jumps.shape[0]
     check_any = n_sw > 0
-    third = 1.0 / 3.0
     pend_t, pend_grid, pend_check = pend
     nx = rk.shape[1]
     y, H1, H2, K3, K4, ys, y_new, f = (rk[0], rk[1], rk[2], rk[3], rk[4],
@@ -671,26 +696,10 @@ def _rk4_step_to(t, t0, t_bound, merge_tol, dt, T_in, U, t_out, cfg, par,
                 progress[1] = ts
                 copy_k(fail_y, yi)
                 return st, t_new
-            if stage == 0:
-                if outputs:
-                    start_outputs_k(t, t_out, Uo, have_out, ist, u_pl, res,
-                                     u_eff)
-                for j in range(nx):
-                    H1[j] = h2 * f[j]
-                    ys[j] = y[j] + H1[j]
-            elif stage == 1:
-                for j in range(nx):
-                    H2[j] = h2 * f[j]
-                    ys[j] = y[j] + H2[j]
-            elif stage == 2:
-                for j in range(nx):
-                    K3[j] = h * f[j]
-                    ys[j] = y[j] + K3[j]
-            else:
-                for j in range(nx):
-                    K4[j] = h * f[j]
-                    y_new[j] = ((((H2[j] * 2.0 + H1[j]) + K3[j])
-                                 + K4[j] * 0.5) * third) + y[j]
+            if stage == 0 and outputs:
+                start_outputs_k(t, t_out, Uo, have_out, ist, u_pl, res,
+                                u_eff)
+            stage_sums_k(stage, h, h2, nx, y, f, H1, H2, K3, K4, ys, y_new)
         finite = True
         for j in range(nx):
             if not np.isfinite(y_new[j]):
@@ -809,7 +818,6 @@ def _run_loop_impl(T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
     merge_tol = 1e-9 * dt + 16.0 * 2.220446049250313e-16 * max(abs(t0),
                                                                abs(t_bound))
     y = rk[0]
-    res, u_pl, u_eff = wk[3], wk[4], wk[13]
     t = t0
     row = 0
     # python-control evaluates the output at t0 first (its size)
@@ -838,7 +846,19 @@ def _run_loop_impl(T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
         have_out, ist)
     if st != 0:
         return st
-    # outputs: the controller (and limits) at each row, as sys._out does
+    return row_outputs_k(T_in, U, t_out, cfg, c_lo, c_hi, gains, weights,
+                         envelope, rtol, act, noise, noise_ts, bias, Y, Uo,
+                         progress, fail_y, wk, have_out)
+
+
+@_jit_noref
+def row_outputs_k(T_in, U, t_out, cfg, c_lo, c_hi, gains, weights, envelope,
+                  rtol, act, noise, noise_ts, bias, Y, Uo, progress, fail_y,
+                  wk, have_out):
+    """The outputs of a finished run: the controller (and limits) at each
+    row no step's start gave (not ``have_out``), as sys._out does.
+    Returns the status (with a failure's time and state in progress[1],
+    fail_y)."""
     for i in range(t_out.shape[0]):
         if have_out[i]:
             continue
@@ -849,7 +869,7 @@ def _run_loop_impl(T_in, U, t_out, cfg, c_plant_lo, c_plant_hi, c_lo, c_hi,
             progress[1] = t_out[i]
             copy_k(fail_y, Y[i])
             return st
-        store_outputs_k(Uo, i, u_pl, res, u_eff)
+        store_outputs_k(Uo, i, wk[4], wk[3], wk[13])
     return ST_OK
 
 

@@ -59,7 +59,8 @@ from .fused import (  # noqa: F401 - as generated
     rk4_advance_k,
     split_k,
     start_outputs_k,
-    store_outputs_k,
+    stage_sums_k,
+    row_outputs_k,
     input_to,
     loop_signals_call,
 )
@@ -266,7 +267,6 @@ def _lanes_impl(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
     merge_tol = 1e-9 * dt + 16.0 * 2.220446049250313e-16 * max(abs(t0),
                                                                abs(t_bound))
     check_any = (1 if beta_index >= 0 else 0) + jumps.shape[0] > 0
-    third = 1.0 / 3.0
     Y0, H1, H2, K3, K4, YS, YN, FL = (lr[0], lr[1], lr[2], lr[3], lr[4],
                                       lr[5], lr[6], lr[7])
     for k in range(L):
@@ -327,23 +327,8 @@ def _lanes_impl(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
                 for k in range(L):
                     if live[k]:
                         start_outputs_k(t, t_out, Uo[k], HO[k], IST[k],
-                                         W[4][k], W[3][k], W[13][k])
-                for i in range(n):
-                    H1[i] = h2 * FL[i]
-                    YS[i] = Y0[i] + H1[i]
-            elif stage == 1:
-                for i in range(n):
-                    H2[i] = h2 * FL[i]
-                    YS[i] = Y0[i] + H2[i]
-            elif stage == 2:
-                for i in range(n):
-                    K3[i] = h * FL[i]
-                    YS[i] = Y0[i] + K3[i]
-            else:
-                for i in range(n):
-                    K4[i] = h * FL[i]
-                    YN[i] = ((((H2[i] * 2.0 + H1[i]) + K3[i])
-                              + K4[i] * 0.5) * third) + Y0[i]
+                                        W[4][k], W[3][k], W[13][k])
+            stage_sums_k(stage, h, h2, n, Y0, FL, H1, H2, K3, K4, YS, YN)
         for k in range(L):
             if not live[k]:
                 continue
@@ -398,19 +383,9 @@ def _lanes_impl(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
         t = t_new
     # outputs: the controller at each row no step's start gave (run_loop_k)
     for k in range(L):
-        if not live[k]:
-            continue
-        wk = _wk_of(W, k)
-        for i in range(m):
-            if HO[k, i]:
-                continue
-            s = loop_signals_call(t_out[i], Y[k, i], T_in, U, cfg, c_lo, c_hi,
-                                  gains, weights, envelope, rtol, act, noise,
-                                  noise_ts, bias, wk)
-            if s != 0:
-                status[k] = s
-                progress[k, 1] = t_out[i]
-                copy_k(fail_y[k], Y[k, i])
-                break
-            store_outputs_k(Uo[k], i, wk[4], wk[3], wk[13])
+        if live[k]:
+            status[k] = row_outputs_k(
+                T_in, U, t_out, cfg, c_lo, c_hi, gains, weights, envelope,
+                rtol, act, noise, noise_ts, bias, Y[k], Uo[k], progress[k],
+                fail_y[k], _wk_of(W, k), HO[k])
     return 0
