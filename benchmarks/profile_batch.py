@@ -107,7 +107,7 @@ def _lanes_args(run):
             a["ts"], a["bias"], a["lag"], a["faults"], a["stops"], run.dt,
             run.jumps, run.beta_index, batch._MARGIN, bufs[0], bufs[1],
             np.zeros((L, 4)), np.zeros((L, len(run.X0))), L,
-            np.zeros(L, dtype=np.int64))
+            np.zeros(L, dtype=np.int64), batch.pow_port_exact())
 
 
 def _median(fn, repeat):

@@ -200,9 +200,9 @@ def _lane_states(seed=0):
 @pytest.mark.parametrize("compiled_code", [True, False])
 def test_lane_kernels_equal_the_one_sample_kernels(compiled_code):
     """Every lane of x_calls_lanes, lie_terms_lanes, rhs_lanes,
-    law_finish_lanes and ndo_update_lanes is the one-sample kernel's
-    result for that sample, bit for bit: compiled (with the vectoriser
-    on) and as plain Python."""
+    law_finish_lanes and ndo_update_lanes (with pow_k and with the
+    library's pow) is the one-sample kernel's result for that sample, bit
+    for bit: compiled (with the vectoriser on) and as plain Python."""
     from ahvctl.model.equations import branch_constants
     from ahvctl.blocks.controllers import Gains, law_coefficients
     from ahvctl.blocks.observer import ndo_gains
@@ -232,8 +232,11 @@ def test_lane_kernels_equal_the_one_sample_kernels(compiled_code):
         singular = fn(m.law_finish_lanes)(LT, yr, X, 7, LANES, 1,
                                           np.array(gvals), w.reshape(-1, 3),
                                           1e-9, RES, LANES)
-        DY = np.zeros(len(rows[0]) * LANES)
-        fn(m.ndo_update_lanes)(X, 7, X, k0, k1, k2, F, DY, 7, LANES)
+        DYS = []
+        for written_pow in (True, False):
+            DYS.append(np.zeros(len(rows[0]) * LANES))
+            fn(m.ndo_update_lanes)(X, 7, X, k0, k1, k2, F, DYS[-1], 7, LANES,
+                                   written_pow)
     assert singular == 0
     for k, x in enumerate(rows):
         xc = np.empty(m.N_XC)
@@ -251,7 +254,8 @@ def test_lane_kernels_equal_the_one_sample_kernels(compiled_code):
         assert np.array_equal(RES[k::LANES][[0, 1, 3]], res[[0, 1, 3]])
         dy = np.zeros(len(x))
         fn(m.ndo_update_to)(x, 7, x, k0, k1, k2, f, dy, 7)
-        assert np.array_equal(DY[k::LANES][7:], dy[7:])
+        for DY in DYS:      # the library's pow written out, the library's
+            assert np.array_equal(DY[k::LANES][7:], dy[7:])
 
 
 def _benchmark(name):

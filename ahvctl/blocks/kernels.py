@@ -29,6 +29,7 @@ from math import copysign, sqrt
 import numpy as np
 
 from ..model.codegen import compiled as _compiled
+from ..tools.pow_kernel import pow_exact_range, pow_k
 
 _generated = _compiled().module
 rhs_a, rhs_to = _generated.rhs_a, _generated.rhs_to
@@ -55,7 +56,7 @@ def _jit(f):
     return f
 
 
-_jit_inline = _jit_noref = _jit
+_jit_inline = _jit_noref = _jit_lanes = _jit_inline_lanes = _jit
 
 
 # --- kernels ---
@@ -107,25 +108,46 @@ def ndo_rhs_to(s, so, x, ue, k0, k1, k2, c_low, c_high, xc, zero_d, F, out,
 def ndo_update_to(s, so, x, k0, k1, k2, F, out, oo):
     """The observer's part of eq. (15) into out[oo:oo + 18], given its
     model's right side F = F(x, ue; nominal constants, d = 0)
-    (ndo_rhs_to): ndo_update_lanes for one sample."""
-    ndo_update_lanes(s, so, x, k0, k1, k2, F, out, oo, 1)
+    (ndo_rhs_to): ndo_update_lanes for one sample, with the maths
+    library's pow."""
+    ndo_update_lanes(s, so, x, k0, k1, k2, F, out, oo, 1, False)
 
 
-@_jit_inline
-def ndo_update_lanes(s, so, x, k0, k1, k2, F, out, oo, L):
+@_jit_inline_lanes
+def ndo_update_lanes(s, so, x, k0, k1, k2, F, out, oo, L, written_pow):
     """ndo_update_to for L samples at once (the batch engine's lanes), the
     arrays lane-minor: entry i of sample k at ``i * L + k`` (the observer
     state's entry so + i, x's entry j, F's, out's entry oo + i).  Each
     sample's operations are the one-sample ones, in their order.  ``out``
     must not overlap ``s`` or ``x``: it holds the powers
-    ``abs(e0) ** (2 / 3)`` until they are used (all of them first: the
-    maths library's calls in a loop of their own, the arithmetic around
-    them in another, which the compiler vectorises across the samples)."""
+    ``abs(e0) ** (2 / 3)`` until they are used (all of them first, in a
+    loop of their own, the arithmetic around them in another, which the
+    compiler vectorises across the samples).  ``written_pow``: the powers
+    from pow_k, the library's pow written out and inlined (the library's
+    for a subnormal, inf or nan argument; 0 for 0, as the library gives),
+    else from the library."""
     for i in range(6):
         j = XBAR_INDEX[i]
         for k in range(L):
             e0 = s[(so + 6 + i) * L + k] - x[j * L + k]
-            out[(oo + i) * L + k] = abs(e0) ** (2 / 3)
+            out[(oo + i) * L + k] = abs(e0)
+    if written_pow:
+        special = False
+        for m in range(oo * L, (oo + 6) * L):
+            a = out[m]
+            p = pow_k(a, 2 / 3)
+            special |= not (a == 0.0 or pow_exact_range(a))
+            out[m] = 0.0 if a == 0.0 else p     # pow(+0, 2/3) = +0
+        if special:     # subnormal, inf or nan: the library's pow
+            for i in range(6):
+                j = XBAR_INDEX[i]
+                for k in range(L):
+                    a = abs(s[(so + 6 + i) * L + k] - x[j * L + k])
+                    if not (a == 0.0 or pow_exact_range(a)):
+                        out[(oo + i) * L + k] = a ** (2 / 3)
+    else:
+        for m in range(oo * L, (oo + 6) * L):
+            out[m] = out[m] ** (2 / 3)
     for i in range(6):
         j = XBAR_INDEX[i]
         for k in range(L):
@@ -211,7 +233,7 @@ def law_finish_to(lt, yr, w, wo, gains, weights, rtol, res):
     return 0
 
 
-@_jit_inline
+@_jit_inline_lanes
 def law_finish_lanes(lt, yr, w, wo, ws, wl, gains, weights, rtol, res, L):
     """Eq. (18) from the Lie terms for L samples at once (the batch
     engine's lanes): lt (N_LIE entries) and res (4) lane-minor, entry i of

@@ -219,7 +219,7 @@ def _lanes_source(name, groups, replacements, reduced, printer, x_calls,
     the one-sample function's bit for bit (no fast-math: packed IEEE
     arithmetic rounds as scalar arithmetic does)."""
     args = ", ".join(arg for arg, _ in groups)
-    lines = ["@_jit_inline", f"def {name}_lanes({args}, xc, out):"]
+    lines = ["@_jit_inline_lanes", f"def {name}_lanes({args}, xc, out):"]
     own = {str(sym) for arg, syms in groups if arg not in shared
            for sym in syms} | {str(sym) for sym, _ in replacements}
 
@@ -288,7 +288,7 @@ def _x_calls_lanes_source(x_calls: tuple[str, ...], x: tuple,
             if any(re.search(rf"\b{sym}\b", c) for c in x_calls)]
     names = {sym for _, sym in used}
     lines = ["#: Samples of the lane kernels (*_lanes).", f"LANES = {lanes}",
-             "", "", "@_jit_inline", "def x_calls_lanes(x, xc):"]
+             "", "", "@_jit_inline_lanes", "def x_calls_lanes(x, xc):"]
     for k, sym in used:
         lines += [f"    {sym}_{j} = x[{k * lanes + j}]" for j in range(lanes)]
     for k, c in enumerate(x_calls):
@@ -315,13 +315,22 @@ JIT_PREAMBLE = '''try:
     # (the caller holds the arrays, so the callee need not)
     _jit_noref = _njit(cache="__file__" in globals(), nogil=True,
                        _nrt=False)
+    # the batch engine's lane kernels (and the helpers inlined into them,
+    # which keep their own error model): as _jit_noref and _jit_inline,
+    # with numpy's error model (a float division by zero gives inf or nan
+    # instead of raising ZeroDivisionError): without the divisor tests
+    # their arithmetic is straight-line code the SLP vectoriser packs
+    _jit_lanes = _njit(cache="__file__" in globals(), nogil=True,
+                       _nrt=False, error_model="numpy")
+    _jit_inline_lanes = _njit(cache="__file__" in globals(), nogil=True,
+                              inline="always", error_model="numpy")
 except ImportError:   # pragma: no cover - numba is optional
     HAVE_NUMBA = False
 
     def _jit(f):
         return f
 
-    _jit_inline = _jit_noref = _jit
+    _jit_inline = _jit_noref = _jit_lanes = _jit_inline_lanes = _jit
 
 '''
 

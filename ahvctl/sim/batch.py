@@ -430,6 +430,44 @@ def lanes_apply(arrays: dict) -> bool:
             and len(arrays["faults"]) == 0)
 
 
+def pow_check_arguments() -> np.ndarray:
+    """The arguments :func:`pow_port_exact` checks: 20,000 random bit
+    patterns over the positive normal floats, 20,000 log-uniform in
+    [1e-16, 1e6] (the observer's errors), the 4,001 floats nearest 1,
+    and the ends of every one of pow_k's 128 table intervals."""
+    rng = np.random.default_rng(20130917)
+    bits = rng.integers(0x0010000000000000, 0x7ff0000000000000, 20000,
+                        dtype=np.int64)
+    near_one = 1.0 + np.arange(-2000, 2001) * 2.0 ** -52
+    # the intervals of z (pow_k's log) start at 0x3fe6955500000000 + i << 45
+    starts = (0x3fe6955500000000 + (np.arange(128, dtype=np.int64) << 45))
+    edges = np.concatenate([starts - 1, starts]).view(np.float64)
+    return np.concatenate([bits.view(np.float64),
+                           10.0 ** rng.uniform(-16, 6, 20000), near_one,
+                           edges])
+
+
+_POW_EXACT: list = []
+
+
+def pow_port_exact() -> bool:
+    """Whether the maths library's pow written out
+    (:func:`ahvctl.tools.pow_kernel.pow_k`, for the lanes' observer) gives
+    this machine's library's results bit for bit on
+    :func:`pow_check_arguments`, for y = 2/3 (checked once a process:
+    glibc's x86-64 build with FMA, which it was written from; the lanes
+    call the library where this is False).  ``AHVCTL_POW=library``
+    makes it False."""
+    if os.environ.get("AHVCTL_POW", "") == "library":
+        return False
+    if not _POW_EXACT:
+        mod = compiled().module
+        with _vectorised():
+            bad = mod.pow_mismatches_k(pow_check_arguments(), 2.0 / 3.0)
+        _POW_EXACT.append(bad == 0)
+    return _POW_EXACT[0]
+
+
 class _vectorised:
     """numba's SLP vectoriser on while a call compiles the lanes (numba
     leaves it off by default; it changes no result: without fast-math,
@@ -612,7 +650,7 @@ class _Run:
                 a["weights"], a["envelope"], SINGULAR_RTOL, a["act"],
                 self.noise_table, a["ts"], a["bias"], a["lag"], a["faults"],
                 a["stops"], self.dt, self.jumps, self.beta_index, _MARGIN,
-                Y, Uo, prog, fy, n, status)
+                Y, Uo, prog, fy, n, status, pow_port_exact())
         if n < L:
             bufs[0][:] = Y[:n]
             bufs[1][:] = Uo[:n]

@@ -72,7 +72,7 @@ def _jit(f):            # in the generated module: numba.njit and its forms
     return f
 
 
-_jit_inline = _jit_noref = _jit
+_jit_inline = _jit_noref = _jit_lanes = _jit_inline_lanes = _jit
 
 
 # --- kernels ---
@@ -82,17 +82,17 @@ _jit_inline = _jit_noref = _jit
 # The generated lane kernels as calls: compiled alone, each is one long
 # block of arithmetic the SLP vectoriser packs well (inlined into the
 # driver, the lie terms ran three times slower).
-@_jit_noref
+@_jit_lanes
 def _x_calls_lanes_k(X, XC):
     x_calls_lanes(X, XC)
 
 
-@_jit_noref
+@_jit_lanes
 def _lie_terms_lanes_k(X, C, XC, LT):
     lie_terms_lanes(X, C, XC, LT)
 
 
-@_jit_noref
+@_jit_lanes
 def _rhs_lanes_k(X, U, D, C, XC, F):
     rhs_lanes(X, U, D, C, XC, F)
 
@@ -110,14 +110,15 @@ def _wk_of(W, k):
 @_jit_inline
 def _lanes_rhs_to(ts, YS, T_in, U, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
                   k2, gains, weights, envelope, rtol, y0, live, lw, W, FL,
-                  st):
+                  st, written_pow):
     """loop_rhs_to of the lanes at ts: the right sides of the stage states
     YS (lane-minor) into FL, each live lane's law status into st (0 ok, 1
     envelope, 2 singular), its law's result, plant input and effective
     input into its rows of W (as loop_signals_to leaves them in wk).  A
     lane that is not live or whose state is outside the envelope is
     computed on y0 instead (its result unused).  ``lw``: the lanes' work
-    arrays (run_lanes_k)."""
+    arrays (run_lanes_k); ``written_pow``: the observer's powers from
+    pow_k (ndo_update_lanes)."""
     L = LANES
     (u_ext, hint, XS, XC, LT, CL, CP, UL, FN, branch, RL, zero6) = lw
     RES, UPL, UEFF = W[3], W[4], W[13]
@@ -161,17 +162,17 @@ def _lanes_rhs_to(ts, YS, T_in, U, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
     if cfg[CFG_NDO]:
         o = cfg[CFG_NDO_AT]
         _rhs_lanes_k(XS, UL, zero6, CL, XC, FN)
-        _ndo_lanes_k(XS, o, k0, k1, k2, FN, FL)
+        _ndo_lanes_k(XS, o, k0, k1, k2, FN, FL, written_pow)
 
 
-@_jit_noref
-def _ndo_lanes_k(XS, o, k0, k1, k2, FN, FL):
+@_jit_lanes
+def _ndo_lanes_k(XS, o, k0, k1, k2, FN, FL, written_pow):
     """The observer's update (ndo_update_lanes) for all lanes, from its
     model's right side FN, into the lanes' slopes FL."""
-    ndo_update_lanes(XS, o, XS, k0, k1, k2, FN, FL, o, LANES)
+    ndo_update_lanes(XS, o, XS, k0, k1, k2, FN, FL, o, LANES, written_pow)
 
 
-@_jit_noref
+@_jit_lanes
 def _lanes_law_k(XS, LT, u_ext, cfg, gains, weights, rtol, live, st, RES,
                  UPL, UEFF, UL, RL, zero6):
     """The law's last lines (law_finish_lanes) for all lanes from their Lie
@@ -206,11 +207,14 @@ def _lanes_law_k(XS, LT, u_ext, cfg, gains, weights, rtol, live, st, RES,
 def run_lanes_k(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
                 k2, gains, weights, envelope, rtol, act, noise, noise_ts,
                 bias, lag, faults, stops, dt, jumps, beta_index, margin, Y,
-                Uo, progress, fail_y, n_live, status):
+                Uo, progress, fail_y, n_live, status, written_pow):
     """run_loop_k for LANES samples at once: sample k's plant constants
     CP_LO[k], CP_HI[k], its results in Y[k], Uo[k], progress[k],
     fail_y[k] and status[k] (ST_*), each as run_loop_k gives them; the
-    first ``n_live`` lanes are samples (the others idle).  The other
+    first ``n_live`` lanes are samples (the others idle); ``written_pow``
+    (bool): the observer's powers from pow_k, the maths library's pow
+    written out (where it equals the library's:
+    ahvctl.sim.batch.pow_port_exact), else from the library.  The other
     arguments are run_loop_k's, for a loop the lanes run (see the module
     docstring).  This function allocates the work arrays;
     ``_lanes_impl`` integrates."""
@@ -244,14 +248,15 @@ def run_lanes_k(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
         beta_index, margin, Y, Uo, progress, fail_y, status, W, RK, PEND,
         np.full((L, max(n_sw, 1)), -10**9), np.zeros((L, m), dtype=np.bool_),
         np.zeros((L, 5), dtype=np.int64), lw, np.zeros((8, nx * L)), live,
-        np.zeros(L, dtype=np.int64))
+        np.zeros(L, dtype=np.int64), written_pow)
 
 
 @_jit_noref
 def _lanes_impl(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
                 k2, gains, weights, envelope, rtol, act, noise, noise_ts,
                 bias, stops, dt, jumps, beta_index, margin, Y, Uo, progress,
-                fail_y, status, W, RK, PEND, LS, HO, IST, lw, lr, live, st):
+                fail_y, status, W, RK, PEND, LS, HO, IST, lw, lr, live, st,
+                written_pow):
     """run_lanes_k's integration in the arrays it allocated: per lane, the
     work arrays of run_loop_k (W: loop_signals_to's wk, RK the stages,
     PEND the pending step ends, LS the last splits, HO the rows with
@@ -315,7 +320,7 @@ def _lanes_impl(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
                 ts, src = t_mid, YS
             _lanes_rhs_to(ts, src, T_in, U, cfg, CP_LO, CP_HI, c_lo, c_hi,
                           k0, k1, k2, gains, weights, envelope, rtol, y0,
-                          live, lw, W, FL, st)
+                          live, lw, W, FL, st, written_pow)
             for k in range(L):
                 if live[k] and st[k] != 0:
                     status[k] = st[k]
