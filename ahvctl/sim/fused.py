@@ -45,7 +45,8 @@ __all__ = ["run_loop_k", "loop_signals_to", "loop_rhs_to", "lag_output_to",
            "SCFG_RIVAL_N", "CFG_MODEL", "CFG_MODEL_AT", "CFG_ENGINE",
            "CFG_ENGINE_AT", "CFG_LEAD", "ACT_LEAD", "ACT_ENGINE",
            "engine_model_rhs_to",
-           "copy_k", "dense_rows_k", "rk4_advance_k", "split_k",
+           "copy_k", "dense_rows_k", "dense_rows_at_k", "switch_value_k",
+           "rk4_advance_k", "split_k",
            "start_outputs_k", "stage_sums_k", "row_outputs_k",
            "run_sampled_k", "SCFG_METHOD", "SCFG_DELAY", "SCFG_NDO_ACTUAL",
            "SCFG_DELAY_AT", "N_SCFG", "M_NONE", "M_EXPLICIT", "M_IMPLICIT",
@@ -378,12 +379,13 @@ def _dense_point_k(x, H1, H2, K3, K4, y_old, y_new, j):
 
 
 @_jit_inline
-def _switch_value_k(n, t, y, jumps, beta_index):
+def switch_value_k(n, t, y, jumps, beta_index, k=0, L=1):
     """Switching function n: beta - THRUST_SWITCH (n = 0 when beta_index >=
-    0), then t - t_jump for each jump."""
+    0), then t - t_jump for each jump; y's component j at ``j * L + k``
+    (lane k of the lanes' arrays; one sample: y itself)."""
     if beta_index >= 0:
         if n == 0:
-            return y[beta_index] - THRUST_SWITCH
+            return y[beta_index * L + k] - THRUST_SWITCH
         return t - jumps[n - 1]
     return t - jumps[n]
 
@@ -401,7 +403,7 @@ def _theta_at_k(level, sign, n, t, h, H1, H2, K3, K4, y_old, y_new, jumps,
             g = _dense_point_k((tm - t) / h, H1, H2, K3, K4, y_old, y_new,
                                beta_index) - THRUST_SWITCH
         else:
-            g = _switch_value_k(n, tm, y_old, jumps, beta_index)
+            g = switch_value_k(n, tm, y_old, jumps, beta_index)
         if sign * (g - level) > 0:
             lo = mid
         else:
@@ -425,8 +427,8 @@ def split_k(t, t_new, h, k, dt, rk, last_split, jumps, beta_index, margin):
     for n in range(n_sw):
         if 0 < k - last_split[n] < chatter:
             continue
-        g0 = _switch_value_k(n, t, y, jumps, beta_index)
-        g1 = _switch_value_k(n, t_new, y_new, jumps, beta_index)
+        g0 = switch_value_k(n, t, y, jumps, beta_index)
+        g1 = switch_value_k(n, t_new, y_new, jumps, beta_index)
         if not (g0 * g1 < 0.0) or abs(g0) <= margin:
             continue
         sign = 1.0 if g0 > 0 else -1.0
@@ -521,17 +523,28 @@ def dense_rows_k(t, t_new, row, t_out, Y, rk, progress, snapped):
     ``row`` with t_out <= t_new filled from the step's dense output (which
     snaps to its ends).  Returns (the next row, the row snapped to t_new
     or ``snapped``)."""
-    nx = rk.shape[1]
-    y, H1, H2, K3, K4, y_new = rk[0], rk[1], rk[2], rk[3], rk[4], rk[6]
+    return dense_rows_at_k(t, t_new, row, t_out, Y, rk[0], rk[1], rk[2],
+                           rk[3], rk[4], rk[6], 0, 1, progress, snapped)
+
+
+@_jit_inline
+def dense_rows_at_k(t, t_new, row, t_out, Y, y, H1, H2, K3, K4, y_new, k,
+                    L, progress, snapped):
+    """dense_rows_k on the step's state and stages held lane-minor (the
+    lanes: component j of lane k at ``j * L + k``; one sample: k = 0,
+    L = 1)."""
+    nx = Y.shape[1]
     h = t_new - t
     while row < t_out.shape[0] and t_out[row] <= t_new:
         x = (t_out[row] - t) / h
         if abs(x - 1.0) <= 1e-12:           # the dense output's snap
-            copy_k(Y[row], y_new)
+            for j in range(nx):
+                Y[row, j] = y_new[j * L + k]
             snapped = row
         else:
             for j in range(nx):
-                Y[row, j] = _dense_point_k(x, H1, H2, K3, K4, y, y_new, j)
+                Y[row, j] = _dense_point_k(x, H1, H2, K3, K4, y, y_new,
+                                           j * L + k)
         row += 1
         progress[0] = row
     return row, snapped

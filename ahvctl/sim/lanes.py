@@ -14,6 +14,19 @@ own code, written for L samples with the samples innermost
 checks, the step's switch tests, the output rows) is the scalar code of
 :mod:`ahvctl.sim.fused`, run once a lane on that lane's numbers.
 
+Two things make the lanes' arithmetic vector code.  The lane kernels
+compile with numpy's error model (``_jit_lanes``, ``_jit_inline_lanes``):
+numba's default tests every divisor for zero before a division, to raise
+ZeroDivisionError, and those branches kept the vectoriser from packing
+the Lie terms and the right sides.  Inside the envelope no divisor is
+zero (V, R_E + h, the masses and inertias, a decoupling matrix that
+passed the singularity test); if one were, a lane would compute inf or
+nan and fail as non-finite where the one-sample loop raises.  And the
+observer's |e|^(2/3) come from ``pow_k``
+(:mod:`ahvctl.tools.pow_kernel`), the maths library's ``pow`` written
+out, inlined, where :func:`ahvctl.sim.batch.pow_port_exact` found it to
+equal the library's bit for bit (else the library's).
+
 The samples keep their own trajectories bit for bit: the lanes perform,
 for each sample, the operations of ``run_loop_k`` in its order.  They
 advance together on the step grid; a sample whose step crosses a switch
@@ -55,9 +68,10 @@ from .fused import (  # noqa: F401 - as generated
     CFG_NDO_AT,
     ST_DIVERGED,
     copy_k,
-    dense_rows_k,
+    dense_rows_at_k,
     rk4_advance_k,
     split_k,
+    switch_value_k,
     start_outputs_k,
     stage_sums_k,
     row_outputs_k,
@@ -248,7 +262,8 @@ def run_lanes_k(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
         beta_index, margin, Y, Uo, progress, fail_y, status, W, RK, PEND,
         np.full((L, max(n_sw, 1)), -10**9), np.zeros((L, m), dtype=np.bool_),
         np.zeros((L, 5), dtype=np.int64), lw, np.zeros((8, nx * L)), live,
-        np.zeros(L, dtype=np.int64), written_pow)
+        np.zeros(L, dtype=np.int64), np.zeros(L, dtype=np.int64),
+        written_pow)
 
 
 @_jit_noref
@@ -256,13 +271,15 @@ def _lanes_impl(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
                 k2, gains, weights, envelope, rtol, act, noise, noise_ts,
                 bias, stops, dt, jumps, beta_index, margin, Y, Uo, progress,
                 fail_y, status, W, RK, PEND, LS, HO, IST, lw, lr, live, st,
-                written_pow):
+                SPL, written_pow):
     """run_lanes_k's integration in the arrays it allocated: per lane, the
     work arrays of run_loop_k (W: loop_signals_to's wk, RK the stages,
     PEND the pending step ends, LS the last splits, HO the rows with
     outputs, IST the steps' integer state), and the lanes' own: ``lw``
     (_lanes_rhs_to), ``lr`` the stages lane-minor (y, H1, H2, K3, K4,
-    stage state, y_new, slope).  Returns 0."""
+    stage state, y_new, slope; y holds the lanes' state from step to
+    step: a lane's RK is written only when its step may cross a switch),
+    SPL the lanes whose step split.  Returns 0."""
     L = LANES
     nx = y0.shape[0]
     n = nx * L
@@ -271,7 +288,8 @@ def _lanes_impl(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
     t_bound = t_out[m - 1]
     merge_tol = 1e-9 * dt + 16.0 * 2.220446049250313e-16 * max(abs(t0),
                                                                abs(t_bound))
-    check_any = (1 if beta_index >= 0 else 0) + jumps.shape[0] > 0
+    n_sw = (1 if beta_index >= 0 else 0) + jumps.shape[0]
+    check_any = n_sw > 0
     Y0, H1, H2, K3, K4, YS, YN, FL = (lr[0], lr[1], lr[2], lr[3], lr[4],
                                       lr[5], lr[6], lr[7])
     for k in range(L):
@@ -288,6 +306,12 @@ def _lanes_impl(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
             copy_k(fail_y[k], RK[k, 0])
             live[k] = False
         IST[k, 3] = -1
+    # the lanes' state, lane-minor, from step to step (RK[k] is written
+    # only for a lane whose step splits)
+    for k in range(L):
+        y = RK[k, 0]
+        for j in range(nx):
+            Y0[j * L + k] = y[j]
     t = t0
     while t < t_bound:
         kk = -1
@@ -304,9 +328,6 @@ def _lanes_impl(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
         h2 = 0.5 * h
         t_mid = t + h2
         for k in range(L):
-            y = RK[k, 0]
-            for j in range(nx):
-                Y0[j * L + k] = y[j]
             if live[k]:
                 progress[k, 2] = t
                 progress[k, 3] = t_new
@@ -334,35 +355,47 @@ def _lanes_impl(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
                         start_outputs_k(t, t_out, Uo[k], HO[k], IST[k],
                                         W[4][k], W[3][k], W[13][k])
             stage_sums_k(stage, h, h2, n, Y0, FL, H1, H2, K3, K4, YS, YN)
+        n_split = 0
         for k in range(L):
             if not live[k]:
                 continue
-            rk = RK[k]
             finite = True
             for j in range(nx):
-                i = j * L + k
-                rk[1, j] = H1[i]
-                rk[2, j] = H2[i]
-                rk[3, j] = K3[i]
-                rk[4, j] = K4[i]
-                rk[6, j] = YN[i]
-                if not np.isfinite(YN[i]):
+                if not np.isfinite(YN[j * L + k]):
                     finite = False
             if not finite:
                 status[k] = ST_DIVERGED
                 progress[k, 1] = t
                 live[k] = False
                 continue
+            rk = RK[k]
             split = False
             if check_any:
-                best_n, pa, pb, a_in, b_in = split_k(
-                    t, t_new, h, kk, dt, rk, LS[k], jumps, beta_index,
-                    margin)
-                if best_n >= 0:
-                    if a_in or b_in:
-                        split = True
-                    else:
-                        LS[k, best_n] = kk
+                # a switch function changing sign: split_k's candidates
+                crossing = False
+                for sw in range(n_sw):
+                    g0 = switch_value_k(sw, t, Y0, jumps, beta_index, k, L)
+                    g1 = switch_value_k(sw, t_new, YN, jumps, beta_index, k,
+                                        L)
+                    if g0 * g1 < 0.0:
+                        crossing = True
+                if crossing:
+                    for j in range(nx):
+                        i = j * L + k
+                        rk[0, j] = Y0[i]
+                        rk[1, j] = H1[i]
+                        rk[2, j] = H2[i]
+                        rk[3, j] = K3[i]
+                        rk[4, j] = K4[i]
+                        rk[6, j] = YN[i]
+                    best_n, pa, pb, a_in, b_in = split_k(
+                        t, t_new, h, kk, dt, rk, LS[k], jumps, beta_index,
+                        margin)
+                    if best_n >= 0:
+                        if a_in or b_in:
+                            split = True
+                        else:
+                            LS[k, best_n] = kk
             if split:
                 # this lane's step crosses a switch: run_loop_k's steps
                 # from the step's start (the same attempt, then the
@@ -379,12 +412,20 @@ def _lanes_impl(T_in, U, t_out, y0, cfg, CP_LO, CP_HI, c_lo, c_hi, k0, k1,
                 if s != 0:
                     status[k] = s
                     live[k] = False
+                else:       # its state at t_new: rk[0], into Y0 below
+                    SPL[n_split] = k
+                    n_split += 1
                 continue
             IST[k, 0] = kk + 1
-            row, IST[k, 3] = dense_rows_k(t, t_new, IST[k, 4], t_out, Y[k],
-                                           rk, progress[k], IST[k, 3])
+            row, IST[k, 3] = dense_rows_at_k(t, t_new, IST[k, 4], t_out,
+                                              Y[k], Y0, H1, H2, K3, K4, YN,
+                                              k, L, progress[k], IST[k, 3])
             IST[k, 4] = row
-            copy_k(rk[0], rk[6])
+        copy_k(Y0, YN)
+        for q in range(n_split):
+            k = SPL[q]
+            for j in range(nx):
+                Y0[j * L + k] = RK[k, 0, j]
         t = t_new
     # outputs: the controller at each row no step's start gave (run_loop_k)
     for k in range(L):
