@@ -90,3 +90,18 @@ def test_lanes_with_the_library_pow_give_the_same_runs(monkeypatch):
     b = batch.simulate_batch("case2", "ndobc", P, t_final=8.0)
     assert not batch.pow_port_exact()
     assert np.array_equal(a.loop_states, b.loop_states)
+
+
+def test_bench_pow_runs_and_compares(capsys):
+    """benchmarks/bench_pow.py runs, and finds both pows' bits the same."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / \
+        "bench_pow.py"
+    spec = importlib.util.spec_from_file_location("bench_pow", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main(["--repeat", "1", "--passes", "10"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("same bits: yes") == 2 and "NO" not in out

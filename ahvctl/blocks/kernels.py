@@ -8,7 +8,8 @@ Lie derivatives on float64 arrays, into a given array or a new one),
 constants (``LIE_B``, ``CHAIN_START``, ``XBAR_INDEX``, ``THRUST_SWITCH``
 ...), where ``_jit`` is ``numba.njit`` (``_jit_inline``: inlined into the
 caller; ``_jit_noref``: compiled without reference counting, for
-functions that allocate nothing).
+functions that allocate nothing; ``_jit_lanes``, ``_jit_inline_lanes``:
+those two with numpy's error model, for the batch engine's lanes).
 They are copied, not imported, because numba's on-disk cache tracks only
 the file a function is defined in: kernels in this file calling generated
 code in another would be served stale machine code after the model
