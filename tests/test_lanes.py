@@ -154,6 +154,20 @@ def test_which_loops_the_lanes_run(spec, used, monkeypatch):
     assert run.lanes() is False
 
 
+def test_weights_out_of_order_run_one_at_a_time():
+    """law_finish_unrolled takes the weights' rows in ascending order: a
+    law whose rows are not distinct and ascending runs one at a time."""
+    batch._RUNS.clear()
+    simulate_batch("nominal", "naive", np.zeros((1, 7)), t_final=0.05)
+    (run,) = batch._RUNS.values()
+    a = dict(run.arrays)
+    assert batch.lanes_apply(a)
+    a["weights"] = run.arrays["weights"][::-1].copy()
+    assert not batch.lanes_apply(a)
+    a["weights"] = np.repeat(run.arrays["weights"][:1], 2, axis=0)
+    assert not batch.lanes_apply(a)
+
+
 def test_sampled_loop_runs_one_at_a_time():
     batch._RUNS.clear()
     simulate_batch("nominal", LoopSpec(sample_time=0.02), np.zeros((1, 7)),
@@ -200,7 +214,7 @@ def _lane_states(seed=0):
 @pytest.mark.parametrize("compiled_code", [True, False])
 def test_lane_kernels_equal_the_one_sample_kernels(compiled_code):
     """Every lane of x_calls_lanes, lie_terms_lanes, rhs_lanes,
-    law_finish_lanes and ndo_update_lanes (with pow_k and with the
+    law_finish_lanes, law_finish_unrolled and ndo_update_lanes (with pow_k and with the
     library's pow) is the one-sample kernel's result for that sample, bit
     for bit: compiled (with the vectoriser on) and as plain Python."""
     from ahvctl.model.equations import branch_constants
@@ -232,6 +246,10 @@ def test_lane_kernels_equal_the_one_sample_kernels(compiled_code):
         singular = fn(m.law_finish_lanes)(LT, yr, X, 7, LANES, 1,
                                           np.array(gvals), w.reshape(-1, 3),
                                           1e-9, RES, LANES)
+        RESU = np.zeros(4 * LANES)      # the printed form of the lanes
+        assert fn(m.law_finish_unrolled)(LT, yr, X, 7, LANES, 1,
+                                         np.array(gvals), w.reshape(-1, 3),
+                                         1e-9, RESU) == 0
         DYS = []
         for written_pow in (True, False):
             DYS.append(np.zeros(len(rows[0]) * LANES))
@@ -252,6 +270,7 @@ def test_lane_kernels_equal_the_one_sample_kernels(compiled_code):
         assert fn(m.law_finish_to)(lt, yr, x, 7, np.array(gvals),
                                    w.reshape(-1, 3), 1e-9, res) == 0
         assert np.array_equal(RES[k::LANES][[0, 1, 3]], res[[0, 1, 3]])
+        assert np.array_equal(RESU[k::LANES][[0, 1, 3]], res[[0, 1, 3]])
         dy = np.zeros(len(x))
         fn(m.ndo_update_to)(x, 7, x, k0, k1, k2, f, dy, 7)
         for DY in DYS:      # the library's pow written out, the library's

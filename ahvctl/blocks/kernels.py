@@ -44,6 +44,7 @@ XBAR_INDEX, THRUST_SWITCH = _generated.XBAR_INDEX, _generated.THRUST_SWITCH
 ENVELOPE_INDEX = _generated.ENVELOPE_INDEX
 LANES, x_calls_lanes = _generated.LANES, _generated.x_calls_lanes
 rhs_lanes, lie_terms_lanes = _generated.rhs_lanes, _generated.lie_terms_lanes
+law_finish_unrolled = _generated.law_finish_unrolled
 
 
 __all__ = ["plant_rhs_k", "ndo_rhs_k", "control_law_k", "plant_rhs_to",

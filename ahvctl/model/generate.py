@@ -348,6 +348,85 @@ import numpy as np
 ''' + JIT_PREAMBLE
 
 
+def _law_finish_unrolled_source(degrees: tuple[int, ...], nw: int,
+                                lanes: int = LANES) -> str:
+    """``law_finish_unrolled(lt, yr, w, wo, ws, wl, gains, weights, rtol,
+    res)``: ahvctl.blocks.kernels.law_finish_lanes for exactly ``lanes``
+    samples, every statement printed once a lane with the indices into
+    the Lie terms as numbers and the sums in local names (no index
+    arithmetic, no stores between a lane's loads: straight-line code the
+    SLP vectoriser packs).  The rows of ``weights`` are read once into a
+    flag and two weights a row of z; the rows' terms are then taken in
+    the order of z, which is law_finish_lanes' order when the rows of
+    ``weights`` are distinct and ascending
+    (ahvctl.sim.batch.lanes_apply keeps the others from the lanes).
+    Each lane's operations are law_finish_lanes' in their order; the
+    decoupled inputs are computed for every lane and kept where the
+    matrix is regular (res[0:2] keeps r_1, r_2 where it is singular).
+    Returns the singular lanes as bits."""
+    m, nz = len(degrees), sum(degrees)
+    starts = [sum(degrees[:i]) for i in range(m)]
+    lie_b, lie_a = nz, nz + m
+    lie_lp = nz + m + m * m
+    L = lanes
+    o = ["@_jit_inline_lanes",
+         "def law_finish_unrolled(lt, yr, w, wo, ws, wl, gains, weights, "
+         "rtol, res):"]
+    for z in range(nz):
+        o += [f"    has_{z} = False", f"    wa_{z} = 0.0", f"    wb_{z} = 0.0"]
+    o += ["    for n in range(weights.shape[0]):",
+          "        z = int(weights[n, 0])"]
+    for z in range(nz):
+        o += [f"        {'if' if z == 0 else 'elif'} z == {z}:",
+              f"            has_{z} = True",
+              f"            wa_{z} = weights[n, 1]",
+              f"            wb_{z} = weights[n, 2]"]
+    # r_i = -B_i - sum_k c_ik (z_k - yr_i [k = 0])
+    for i in range(m):
+        z = starts[i]
+        o += [f"    r{i}_{k} = (-lt[{(lie_b + i) * L + k}] - gains[{z}] "
+              f"* (lt[{z * L + k}] - yr[{i}]))" for k in range(L)]
+        for n in range(1, degrees[i]):
+            o += [f"    r{i}_{k} -= gains[{z + n}] * lt[{(z + n) * L + k}]"
+                  for k in range(L)]
+    for j in range(nw):
+        o += [f"    w{j}_{k} = w[wo * ws + {k} * wl + {j} * ws]"
+              for k in range(L)]
+    for z in range(nz):
+        b = (lie_lp + nw * z) * L
+        o.append(f"    if has_{z}:")
+        for k in range(L):
+            terms = " + ".join(f"lt[{b + j * L + k}] * w{j}_{k}"
+                               for j in range(nw))
+            o.append(f"        lpw_{k} = {terms}")
+        o += [f"        r0_{k} -= wa_{z} * lpw_{k}" for k in range(L)]
+        o += [f"        r1_{k} -= wb_{z} * lpw_{k}" for k in range(L)]
+    # u = A^-1 [r1, r2] (decoupled_to)
+    for k in range(L):
+        o += [f"    a11_{k} = lt[{lie_a * L + k}]",
+              f"    a12_{k} = lt[{(lie_a + 1) * L + k}]",
+              f"    a21_{k} = lt[{(lie_a + 2) * L + k}]",
+              f"    a22_{k} = lt[{(lie_a + 3) * L + k}]"]
+    o += [f"    det_{k} = a11_{k} * a22_{k} - a12_{k} * a21_{k}"
+          for k in range(L)]
+    o += [f"    ok_{k} = abs(det_{k}) > rtol * (sqrt(a11_{k} * a11_{k} + "
+          f"a12_{k} * a12_{k}) * sqrt(a21_{k} * a21_{k} + a22_{k} * a22_{k}))"
+          for k in range(L)]
+    o += [f"    u0_{k} = (a22_{k} * r0_{k} - a12_{k} * r1_{k}) / det_{k}"
+          for k in range(L)]
+    o += [f"    u1_{k} = (a11_{k} * r1_{k} - a21_{k} * r0_{k}) / det_{k}"
+          for k in range(L)]
+    o += [f"    res[{k}] = u0_{k} if ok_{k} else r0_{k}" for k in range(L)]
+    o += [f"    res[{L + k}] = u1_{k} if ok_{k} else r1_{k}"
+          for k in range(L)]
+    o += [f"    res[{3 * L + k}] = det_{k}" for k in range(L)]
+    o.append("    singular = 0")
+    for k in range(L):
+        o += [f"    if not ok_{k}:", f"        singular |= {1 << k}"]
+    o.append("    return singular")
+    return "\n".join(o) + "\n"
+
+
 def generate_source() -> str:
     """Python source of the generated functions (slow: runs sympy)."""
     M = model.symbolic_model()
@@ -366,6 +445,8 @@ def generate_source() -> str:
         parts.append(_function_source(
             "lie_terms", [("x", M.x), ("c", M.c)], lie_flat, flavor,
             x_calls))
+    parts.append(_law_finish_unrolled_source(degrees,
+                                             len(DISTURBANCE_NAMES)))
     kernels = []
     for name in KERNEL_SOURCES:
         text = (PACKAGE / name).read_text()

@@ -416,7 +416,9 @@ def lanes_apply(arrays: dict) -> bool:
     """Whether the lanes (:mod:`ahvctl.sim.lanes`) run a loop of the fused
     loop's ``arrays``: the continuous loop of eq. (18) with the NDO or
     none, ideal actuators, exact measurements, no faults -- every entry
-    of ``cfg`` but the NDO's zero, no stops -- unless the environment
+    of ``cfg`` but the NDO's zero, no stops -- and the rows of the law's
+    weights distinct and ascending (law_finish_unrolled's order; every
+    named controller's are) -- unless the environment
     variable ``AHVCTL_LANES=0`` turns them off (the runs are the same bit
     for bit either way; tests/test_lanes.py)."""
     from . import fused
@@ -426,8 +428,10 @@ def lanes_apply(arrays: dict) -> bool:
     cfg = arrays["cfg"].copy()
     for name in _LANE_CFG:
         cfg[getattr(fused, name)] = 0
+    rows = arrays["weights"][:, 0] if len(arrays["weights"]) else np.zeros(0)
     return (not cfg.any() and len(arrays["stops"]) == 0
-            and len(arrays["faults"]) == 0)
+            and len(arrays["faults"]) == 0
+            and bool(np.all(np.diff(rows) > 0)))
 
 
 def pow_check_arguments() -> np.ndarray:

@@ -7,12 +7,14 @@ the control law's Lie terms (eq. 18), the plant's right side and the
 observer's model -- is evaluated for all of them at once, on arrays that
 hold the samples side by side (``*_lanes`` of the generated module,
 entry i of lane k at ``i * LANES + k``, every statement printed once a
-lane), a form LLVM's SLP vectoriser turns into vector instructions; the
-law's last lines and the observer's update are the one-sample kernels'
-own code, written for L samples with the samples innermost
-(``law_finish_lanes``, ``ndo_update_lanes``).  The rest (the envelope
-checks, the step's switch tests, the output rows) is the scalar code of
-:mod:`ahvctl.sim.fused`, run once a lane on that lane's numbers.
+lane), a form LLVM's SLP vectoriser turns into vector instructions; so
+are the law's last lines (``law_finish_unrolled``: the one-sample
+``law_finish_lanes`` printed for LANES samples, for weights of distinct,
+ascending rows).  The observer's update is the one-sample kernel's own
+code, written for L samples with the samples innermost
+(``ndo_update_lanes``).  The rest (the envelope checks, the step's switch
+tests, the output rows) is the scalar code of :mod:`ahvctl.sim.fused`,
+run once a lane on that lane's numbers.
 
 Two things make the lanes' arithmetic vector code.  The lane kernels
 compile with numpy's error model (``_jit_lanes``, ``_jit_inline_lanes``):
@@ -57,7 +59,7 @@ from ..blocks.kernels import (  # noqa: F401 - the generated module's names
     N_LIE,
     N_XC,
     THRUST_SWITCH,
-    law_finish_lanes,
+    law_finish_unrolled,
     lie_terms_lanes,
     ndo_update_lanes,
     rhs_lanes,
@@ -189,18 +191,18 @@ def _ndo_lanes_k(XS, o, k0, k1, k2, FN, FL, written_pow):
 @_jit_lanes
 def _lanes_law_k(XS, LT, u_ext, cfg, gains, weights, rtol, live, st, RES,
                  UPL, UEFF, UL, RL, zero6):
-    """The law's last lines (law_finish_lanes) for all lanes from their Lie
+    """The law's last lines (law_finish_unrolled) for all lanes from their Lie
     terms LT; the live lanes inside the envelope get their status (0 or 2,
     singular) in st and their result in their rows of RES, UPL, UEFF (as
     loop_signals_to leaves them); the plant's inputs, lane-minor, into
     UL.  RL: a work array (4 LANES)."""
     L = LANES
     if cfg[CFG_NDO]:
-        singular = law_finish_lanes(LT, u_ext, XS, cfg[CFG_NDO_AT], L, 1,
-                                    gains, weights, rtol, RL, L)
+        singular = law_finish_unrolled(LT, u_ext, XS, cfg[CFG_NDO_AT], L,
+                                       1, gains, weights, rtol, RL)
     else:
-        singular = law_finish_lanes(LT, u_ext, zero6, 0, 1, 0, gains,
-                                    weights, rtol, RL, L)
+        singular = law_finish_unrolled(LT, u_ext, zero6, 0, 1, 0, gains,
+                                       weights, rtol, RL)
     for k in range(L):
         if live[k] and st[k] == 0:
             if singular & (1 << k):
