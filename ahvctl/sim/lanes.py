@@ -24,7 +24,7 @@ the Lie terms and the right sides.  Inside the envelope no divisor is
 zero (V, R_E + h, the masses and inertias, a decoupling matrix that
 passed the singularity test); if one were, a lane would compute inf or
 nan and fail as non-finite where the one-sample loop raises.  And the
-observer's |e|^(2/3) come from ``pow_k``
+observer's ``abs(e) ** (2 / 3)`` come from ``pow_k``
 (:mod:`ahvctl.tools.pow_kernel`), the maths library's ``pow`` written
 out, inlined, where :func:`ahvctl.sim.batch.pow_port_exact` found it to
 equal the library's bit for bit (else the library's).

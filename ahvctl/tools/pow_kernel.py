@@ -20,7 +20,7 @@ boundaries) before the lanes use ``pow_k``, and the lanes call the
 library where it does not hold (another glibc, or a processor without
 FMA, where glibc runs a different build).
 
-``pow_k`` covers positive normal x with ``2^-54 <= |y ln x| < 512`` (for
+``pow_k`` covers positive normal x with ``abs(y ln x) < 512`` (for
 y = 2/3: every positive normal x); ``pow_exact_range`` says which x, and
 the callers use the library for the others (0, subnormals, inf, nan).
 
@@ -535,14 +535,14 @@ if not HAVE_NUMBA:      # Python integers: no overflow of int64
 @_jit_inline_lanes
 def pow_exact_range(x):
     """Whether pow_k(x, y) is the library's pow: x positive and normal
-    (for a y with 2^-54 <= |y ln x| < 512, as y = 2/3)."""
+    (for a y with ``2^-54 <= abs(y ln x) < 512``, as y = 2/3)."""
     return 0x0010000000000000 <= float_bits(x) < 0x7ff0000000000000
 
 
 @_jit_inline_lanes
 def pow_k(x, y):
     """pow(x, y) for a positive normal x (pow_exact_range) and
-    2^-54 <= |y ln x| < 512 or |y ln x| < 2^-54 (x near 1): the
+    ``abs(y ln x) < 512`` (``1 + y ln x`` below 2^-54: x near 1): the
     operations of glibc's __ieee754_pow_fma in its order (log_inline,
     then exp_inline of ARM optimized-routines' math/pow.c, with the
     multiply-adds its compiler fused).  Other x give an unspecified
@@ -591,7 +591,7 @@ def pow_k(x, y):
     q = fma(q, r * r, r + POW_ETAIL[j])
     q = fma(fma(r, POW_C5, POW_C4), (r * r) * (r * r), q)
     full = fma(q, scale, scale)
-    # |y ln x| < 2^-54: 1 + y ln x; >= 512: not covered (nan)
+    # abs(y ln x) < 2^-54: 1 + y ln x; >= 512: not covered (nan)
     full = full if abstop <= 0x407 else _np.nan
     return 1.0 + ehi if abstop < 0x3c9 else full
 
