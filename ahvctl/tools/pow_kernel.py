@@ -99,6 +99,25 @@ else:
             return a * b + c
 
 
+# The tables and coefficients below are ARM optimized-routines' (math/
+# pow_log_data.c, math/exp_data.c):
+#   Copyright (c) 2018, Arm Limited.
+#   SPDX-License-Identifier: MIT OR Apache-2.0 WITH LLVM-exception
+#   Permission is hereby granted, free of charge, to any person obtaining
+#   a copy of this software and associated documentation files (the
+#   "Software"), to deal in the Software without restriction, including
+#   without limitation the rights to use, copy, modify, merge, publish,
+#   distribute, sublicense, and/or sell copies of the Software, and to
+#   permit persons to whom the Software is furnished to do so, subject to
+#   the following conditions: The above copyright notice and this
+#   permission notice shall be included in all copies or substantial
+#   portions of the Software.  THE SOFTWARE IS PROVIDED "AS IS", WITHOUT
+#   WARRANTY OF ANY KIND, EXPRESS OR IMPLIED, INCLUDING BUT NOT LIMITED TO
+#   THE WARRANTIES OF MERCHANTABILITY, FITNESS FOR A PARTICULAR PURPOSE AND
+#   NONINFRINGEMENT.  IN NO EVENT SHALL THE AUTHORS OR COPYRIGHT HOLDERS BE
+#   LIABLE FOR ANY CLAIM, DAMAGES OR OTHER LIABILITY, WHETHER IN AN ACTION
+#   OF CONTRACT, TORT OR OTHERWISE, ARISING FROM, OUT OF OR IN CONNECTION
+#   WITH THE SOFTWARE OR THE USE OR OTHER DEALINGS IN THE SOFTWARE.
 #: log part (pow_log_data.c, N = 128): ln2hi, ln2lo, then the
 #: polynomial's seven coefficients (the first, 1, left out), each
 #: scaled as there.
